@@ -1,0 +1,1 @@
+//! Multi-process integration tests live in `tests/tests/`; this crate only hosts them.
