@@ -1,0 +1,28 @@
+//! A clock every process of a run reads the same way, for latencies measured across processes.
+
+/// `CLOCK_MONOTONIC` in nanoseconds. It is system-wide, so a timestamp taken in one process and
+/// compared in another measures real elapsed time.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    (ts.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(ts.tv_nsec as u64)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn monotonic_never_goes_back() {
+        let a = super::monotonic_ns();
+        let b = super::monotonic_ns();
+        assert!(a > 0 && b >= a);
+    }
+}

@@ -1,0 +1,149 @@
+//! Who is alive on a run's bus, and removing what the dead and the finished left behind.
+//!
+//! iceoryx2 sees a killed process as `Dead` within about a millisecond, but nobody is told
+//! until someone sweeps: [`sweep_dead_nodes`] removes the stale resources and makes iceoryx2
+//! wake the listeners of the affected services with [`crate::topics::EVENT_PEER_DIED`].
+
+use std::path::Path;
+use std::time::Duration;
+
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+
+use crate::{Bus, BusConfig, BusError, io_err};
+
+/// A node found on the bus.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeInfo {
+    /// The node's name (processes name their node after their role and id, e.g. `robot-7`).
+    pub name: String,
+    /// Its process id.
+    pub pid: i32,
+}
+
+/// Nodes of the run, split by state.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct NodeCensus {
+    /// Nodes whose process runs.
+    pub alive: Vec<NodeInfo>,
+    /// Nodes whose process is gone but whose resources remain.
+    pub dead: Vec<NodeInfo>,
+}
+
+fn info(details: &Option<iceoryx2::node::NodeDetails>) -> NodeInfo {
+    match details {
+        Some(d) => NodeInfo {
+            name: d.name().to_string(),
+            pid: 0,
+        },
+        None => NodeInfo {
+            name: String::from("?"),
+            pid: 0,
+        },
+    }
+}
+
+/// Lists the nodes of the run `bus` belongs to.
+pub fn census(bus: &Bus) -> Result<NodeCensus, BusError> {
+    let mut census = NodeCensus::default();
+    Node::<ipc::Service>::list(bus.iceoryx(), |state| {
+        match &state {
+            NodeState::Alive(view) => census.alive.push(info(view.details())),
+            NodeState::Dead(view) => census.dead.push(info(view.details())),
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| io_err("list nodes", e))?;
+    Ok(census)
+}
+
+/// Removes the resources of every dead node of the run and returns who they were. Listeners on
+/// their services then get [`crate::topics::EVENT_PEER_DIED`].
+pub fn sweep_dead_nodes(bus: &Bus) -> Result<Vec<NodeInfo>, BusError> {
+    let mut dead = Vec::new();
+    Node::<ipc::Service>::list(bus.iceoryx(), |state| {
+        if let NodeState::Dead(view) = state {
+            let who = info(view.details());
+            match view.blocking_remove_stale_resources(Duration::from_millis(100)) {
+                Ok(()) => dead.push(who),
+                Err(e) => tracing::warn!(node = %who.name, error = ?e, "cannot clean up dead node"),
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| io_err("list nodes", e))?;
+    Ok(dead)
+}
+
+/// What of a run is still on the system.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Leftovers {
+    /// Files in `/dev/shm` with the run's prefix.
+    pub shm_files: Vec<String>,
+    /// The run's root directory still exists.
+    pub root_exists: bool,
+}
+
+impl Leftovers {
+    /// True if nothing is left.
+    pub fn is_empty(&self) -> bool {
+        self.shm_files.is_empty() && !self.root_exists
+    }
+}
+
+const SHM_DIR: &str = "/dev/shm";
+
+/// Looks for files of the run described by `config`.
+pub fn leftovers(config: &BusConfig) -> Result<Leftovers, BusError> {
+    let mut shm_files = Vec::new();
+    let entries = std::fs::read_dir(SHM_DIR).map_err(|source| BusError::Cleanup {
+        path: SHM_DIR.into(),
+        source,
+    })?;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with(&config.prefix) {
+            shm_files.push(name);
+        }
+    }
+    shm_files.sort();
+    Ok(Leftovers {
+        shm_files,
+        root_exists: config.root.exists(),
+    })
+}
+
+/// Removes every file of the run: its `/dev/shm` files (iceoryx2 keeps one small global
+/// management file per prefix by design) and its root directory. Call it once no process of
+/// the run is left; returns what was removed.
+pub fn purge(config: &BusConfig) -> Result<Leftovers, BusError> {
+    config.check()?;
+    let found = leftovers(config)?;
+    for name in &found.shm_files {
+        let path = Path::new(SHM_DIR).join(name);
+        match std::fs::remove_file(&path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(source) => {
+                return Err(BusError::Cleanup {
+                    path: path.display().to_string(),
+                    source,
+                });
+            }
+        }
+    }
+    if found.root_exists {
+        match std::fs::remove_dir_all(&config.root) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(source) => {
+                return Err(BusError::Cleanup {
+                    path: config.root.display().to_string(),
+                    source,
+                });
+            }
+        }
+    }
+    Ok(found)
+}

@@ -1,0 +1,490 @@
+//! Every message that crosses the bus.
+//!
+//! All types are `#[repr(C)]`, `Copy` and [`ZeroCopySend`]: they live in shared memory as they are,
+//! so nothing is serialised. iceoryx2 matches payload types by name, which is why they are defined
+//! once, here, and nowhere else. Geometry is in metres (`f32` on the wire: the arena is at most a
+//! few kilometres across, so the precision is sub-millimetre and the frames stay small).
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::validate::{Rejection, Validate, check_finite, check_index, check_unit};
+
+/// Version of the wire layout; a sample with any other value is rejected.
+pub const SCHEMA_VERSION: u32 = 1;
+/// Marks "no fire", "no goal" or "no robot" in index fields.
+pub const NONE: u32 = u32::MAX;
+/// The most robots one run can have. Bounded by the per-service port limits and by one notifier
+/// socket per robot in the orchestrator; the bus of a run is sized from its actual swarm size.
+pub const MAX_ROBOTS: usize = 2048;
+/// Fires one robot can see (and report) in one tick; the nearest ones are kept.
+pub const MAX_SEEN_FIRES: usize = 8;
+/// Obstacle segments in one arena.
+pub const MAX_OBSTACLES: usize = 64;
+/// Robot types in one scenario.
+pub const MAX_ROBOT_TYPES: usize = 8;
+/// Fire (threat) types in one scenario.
+pub const MAX_FIRE_TYPES: usize = 8;
+/// Goals in one planning problem.
+pub const MAX_GOALS: usize = 128;
+
+/// Stamped on every message by the sending port: who sent it, in which order, and when.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct Meta {
+    /// [`SCHEMA_VERSION`] of the sender.
+    pub schema: u32,
+    /// Sender id: a robot id, or one of the `SENDER_*` constants.
+    pub sender: u32,
+    /// Per-sender sequence number, starting at 1; gaps are counted as dropped samples.
+    pub seq: u64,
+    /// `CLOCK_MONOTONIC` nanoseconds at send time (system-wide, so comparable across processes).
+    pub sent_ns: u64,
+}
+
+/// [`Meta::sender`] of the orchestrator.
+pub const SENDER_ORCHESTRATOR: u32 = 0xFFFF_0001;
+/// [`Meta::sender`] of the analyzer.
+pub const SENDER_ANALYZER: u32 = 0xFFFF_0002;
+/// [`Meta::sender`] of the planner.
+pub const SENDER_PLANNER: u32 = 0xFFFF_0003;
+
+/// A point or a vector in the arena, metres.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct Point {
+    /// Metres from the arena's left edge.
+    pub x: f32,
+    /// Metres from the arena's bottom edge.
+    pub y: f32,
+}
+
+impl Point {
+    /// A point from f64 coordinates (the world computes in f64).
+    pub fn new(x: f64, y: f64) -> Self {
+        Self {
+            x: x as f32,
+            y: y as f32,
+        }
+    }
+    fn check(&self, field: &'static str) -> Result<(), Rejection> {
+        check_finite(field, self.x as f64)?;
+        check_finite(field, self.y as f64)
+    }
+}
+
+/// A fire as one robot perceives it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct FireSeen {
+    /// The fire's id, stable for its lifetime and never reused.
+    pub id: u32,
+    /// Index into the scenario's fire types.
+    pub fire_type: u32,
+    /// Observed centre.
+    pub position: Point,
+    /// Observed intensity in [0, 1].
+    pub intensity: f32,
+    /// Radius of the burning area, metres.
+    pub radius: f32,
+}
+
+impl FireSeen {
+    fn check(&self) -> Result<(), Rejection> {
+        check_index("fire.fire_type", self.fire_type, MAX_FIRE_TYPES)?;
+        self.position.check("fire.position")?;
+        check_unit("fire.intensity", self.intensity as f64)?;
+        check_finite("fire.radius", self.radius as f64)
+    }
+}
+
+/// A wall: a line segment robots cannot cross and sensors cannot see through.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct Wall {
+    /// One end.
+    pub a: Point,
+    /// The other end.
+    pub b: Point,
+}
+
+/// What every robot of one type can do.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct RobotKind {
+    /// Body radius, metres.
+    pub radius: f32,
+    /// Top speed, metres per second.
+    pub speed_limit: f32,
+    /// Sensing range, metres.
+    pub sensor_range: f32,
+    /// Range within which the robot can suppress a fire (from the fire's edge), metres.
+    pub suppress_range: f32,
+    /// Battery capacity, energy units.
+    pub battery_capacity: f32,
+    /// Energy per metre driven.
+    pub drain_per_metre: f32,
+    /// Energy per tick of suppression.
+    pub drain_per_suppress: f32,
+    /// Unused, keeps the layout 8-byte aligned.
+    pub reserved: f32,
+}
+
+/// The static description of the run every process needs: arena, walls, robot kinds and clock.
+/// Published once with history, so late joiners and restarted processes get it too.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+pub struct WorldMap {
+    /// Stamp.
+    pub meta: Meta,
+    /// Scenario seed (robots derive their exploration streams from it).
+    pub seed: u64,
+    /// Ticks the run will last.
+    pub ticks: u64,
+    /// Simulated seconds per tick.
+    pub dt: f32,
+    /// Arena width, metres.
+    pub width: f32,
+    /// Arena height, metres.
+    pub height: f32,
+    /// Robots in the run.
+    pub robots: u32,
+    /// Valid entries of [`WorldMap::walls`].
+    pub n_walls: u32,
+    /// Valid entries of [`WorldMap::kinds`].
+    pub n_kinds: u32,
+    /// Fire types in the scenario.
+    pub n_fire_types: u32,
+    /// Unused, keeps the layout 8-byte aligned.
+    pub reserved: u32,
+    /// The walls.
+    pub walls: [Wall; MAX_OBSTACLES],
+    /// The robot kinds.
+    pub kinds: [RobotKind; MAX_ROBOT_TYPES],
+}
+
+impl Default for WorldMap {
+    fn default() -> Self {
+        Self {
+            meta: Meta::default(),
+            seed: 0,
+            ticks: 0,
+            dt: 0.0,
+            width: 0.0,
+            height: 0.0,
+            robots: 0,
+            n_walls: 0,
+            n_kinds: 0,
+            n_fire_types: 0,
+            reserved: 0,
+            walls: [Wall::default(); MAX_OBSTACLES],
+            kinds: [RobotKind::default(); MAX_ROBOT_TYPES],
+        }
+    }
+}
+
+impl WorldMap {
+    /// The valid walls.
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls[..(self.n_walls as usize).min(MAX_OBSTACLES)]
+    }
+    /// The valid robot kinds.
+    pub fn kinds(&self) -> &[RobotKind] {
+        &self.kinds[..(self.n_kinds as usize).min(MAX_ROBOT_TYPES)]
+    }
+}
+
+/// Header of one lockstep frame: the tick it opens and what the robots must do.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct FrameHeader {
+    /// Stamp.
+    pub meta: Meta,
+    /// The tick this frame opens; robots answer with a report for this tick.
+    pub tick: u64,
+    /// Entries in the frame (one per robot slot, indexed by robot id).
+    pub robots: u32,
+    /// [`FRAME_STOP`] and friends.
+    pub flags: u32,
+}
+
+/// [`FrameHeader::flags`]: the run is over, every process exits cleanly.
+pub const FRAME_STOP: u32 = 1;
+
+/// [`RobotSense::status`]: the robot is alive and can move.
+pub const BODY_ACTIVE: u32 = 0;
+/// [`RobotSense::status`]: the battery is empty; the robot cannot move or suppress.
+pub const BODY_DEPLETED: u32 = 1;
+/// [`RobotSense::status`]: the robot's process was lost; the world keeps its body still.
+pub const BODY_LOST: u32 = 2;
+
+/// One robot's sensing slice in a frame: its own body and the fires it can see.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct RobotSense {
+    /// Robot id; equals the entry's index in the frame.
+    pub robot: u32,
+    /// Index into [`WorldMap::kinds`].
+    pub kind: u32,
+    /// `BODY_*`.
+    pub status: u32,
+    /// Valid entries of [`RobotSense::fires`].
+    pub n_fires: u32,
+    /// Position, metres.
+    pub position: Point,
+    /// Heading, radians, counter-clockwise from +x.
+    pub heading: f32,
+    /// Remaining energy.
+    pub battery: f32,
+    /// Fires within sensor range and line of sight, nearest first.
+    pub fires: [FireSeen; MAX_SEEN_FIRES],
+}
+
+impl RobotSense {
+    /// The valid fires.
+    pub fn fires(&self) -> &[FireSeen] {
+        &self.fires[..(self.n_fires as usize).min(MAX_SEEN_FIRES)]
+    }
+}
+
+/// [`RobotReport::kind`]: the robot's ports are up and it waits for frames.
+pub const REPORT_HELLO: u32 = 1;
+/// [`RobotReport::kind`]: the answer to a frame.
+pub const REPORT_TICK: u32 = 2;
+/// [`RobotReport::kind`]: the robot leaves (stop frame or termination signal).
+pub const REPORT_BYE: u32 = 3;
+
+/// One robot's answer to a frame: its command, what it saw, and its own health.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct RobotReport {
+    /// Stamp; `meta.sender` is the robot id.
+    pub meta: Meta,
+    /// The tick answered (for `REPORT_TICK`).
+    pub tick: u64,
+    /// Epoch of the assignment the robot acted on (0 = none).
+    pub assignment_epoch: u64,
+    /// Heartbeat counter, +1 per report.
+    pub heartbeat: u64,
+    /// CPU time (user + system) of the robot process, microseconds.
+    pub cpu_time_us: u64,
+    /// Resident set size of the robot process, KiB.
+    pub rss_kib: u64,
+    /// Samples this robot rejected so far.
+    pub rejected: u64,
+    /// Samples this robot saw missing (sequence gaps) so far.
+    pub dropped: u64,
+    /// Fire first detected → this robot got its assignment to it, microseconds; 0 = no new one.
+    pub control_latency_us: u64,
+    /// `REPORT_*`.
+    pub kind: u32,
+    /// Controller status (robot-proc's `Status` as a number).
+    pub status: u32,
+    /// Commanded velocity, metres per second.
+    pub velocity: Point,
+    /// Fire to suppress this tick, or [`NONE`].
+    pub suppress: u32,
+    /// Fire the robot is heading for, or [`NONE`].
+    pub target: u32,
+    /// Valid entries of [`RobotReport::detections`].
+    pub n_detections: u32,
+    /// Unused, keeps the layout 8-byte aligned.
+    pub reserved: u32,
+    /// Fires seen this tick.
+    pub detections: [FireSeen; MAX_SEEN_FIRES],
+}
+
+impl RobotReport {
+    /// The valid detections.
+    pub fn detections(&self) -> &[FireSeen] {
+        &self.detections[..(self.n_detections as usize).min(MAX_SEEN_FIRES)]
+    }
+}
+
+/// Bounds a receiver checks samples against; they come from the run's bus sizing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// Robots in this run.
+    pub robots: u32,
+}
+
+impl Validate for Meta {
+    fn validate(&self, _limits: &Limits) -> Result<(), Rejection> {
+        if self.schema != SCHEMA_VERSION {
+            return Err(Rejection::Schema { got: self.schema });
+        }
+        Ok(())
+    }
+}
+
+impl Validate for WorldMap {
+    fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
+        self.meta.validate(limits)?;
+        check_finite("map.dt", self.dt as f64)?;
+        check_finite("map.width", self.width as f64)?;
+        check_finite("map.height", self.height as f64)?;
+        if self.dt <= 0.0 || self.width <= 0.0 || self.height <= 0.0 {
+            return Err(Rejection::OutOfRange { field: "map.size" });
+        }
+        check_count("map.robots", self.robots, limits.robots as usize + 1)?;
+        check_count("map.n_walls", self.n_walls, MAX_OBSTACLES + 1)?;
+        check_count("map.n_kinds", self.n_kinds, MAX_ROBOT_TYPES + 1)?;
+        check_count("map.n_fire_types", self.n_fire_types, MAX_FIRE_TYPES + 1)?;
+        for wall in self.walls() {
+            wall.a.check("map.wall")?;
+            wall.b.check("map.wall")?;
+        }
+        for kind in self.kinds() {
+            for v in [
+                kind.radius,
+                kind.speed_limit,
+                kind.sensor_range,
+                kind.suppress_range,
+                kind.battery_capacity,
+                kind.drain_per_metre,
+                kind.drain_per_suppress,
+            ] {
+                check_finite("map.kind", v as f64)?;
+                if v < 0.0 {
+                    return Err(Rejection::OutOfRange { field: "map.kind" });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Validate for FrameHeader {
+    fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
+        self.meta.validate(limits)?;
+        check_count("frame.robots", self.robots, limits.robots as usize + 1)?;
+        if self.flags & !FRAME_STOP != 0 {
+            return Err(Rejection::OutOfRange {
+                field: "frame.flags",
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Validate for RobotSense {
+    fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
+        check_index("sense.robot", self.robot, limits.robots as usize)?;
+        check_index("sense.kind", self.kind, MAX_ROBOT_TYPES)?;
+        if self.status > BODY_LOST {
+            return Err(Rejection::OutOfRange {
+                field: "sense.status",
+            });
+        }
+        check_count("sense.n_fires", self.n_fires, MAX_SEEN_FIRES + 1)?;
+        self.position.check("sense.position")?;
+        check_finite("sense.heading", self.heading as f64)?;
+        check_finite("sense.battery", self.battery as f64)?;
+        self.fires().iter().try_for_each(FireSeen::check)
+    }
+}
+
+impl Validate for RobotReport {
+    fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
+        self.meta.validate(limits)?;
+        check_index("report.sender", self.meta.sender, limits.robots as usize)?;
+        if !(REPORT_HELLO..=REPORT_BYE).contains(&self.kind) {
+            return Err(Rejection::OutOfRange {
+                field: "report.kind",
+            });
+        }
+        self.velocity.check("report.velocity")?;
+        check_count("report.n_detections", self.n_detections, MAX_SEEN_FIRES + 1)?;
+        self.detections().iter().try_for_each(FireSeen::check)
+    }
+}
+
+/// `value < bound`, for counts whose bound is inclusive of the maximum.
+fn check_count(field: &'static str, value: u32, bound: usize) -> Result<(), Rejection> {
+    check_index(field, value, bound)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits() -> Limits {
+        Limits { robots: 10 }
+    }
+
+    fn good_report() -> RobotReport {
+        RobotReport {
+            meta: Meta {
+                schema: SCHEMA_VERSION,
+                sender: 3,
+                seq: 1,
+                sent_ns: 1,
+            },
+            kind: REPORT_TICK,
+            n_detections: 1,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_good_report_passes() {
+        assert_eq!(good_report().validate(&limits()), Ok(()));
+    }
+
+    #[test]
+    fn wrong_schema_is_rejected() {
+        let mut r = good_report();
+        r.meta.schema = 99;
+        assert_eq!(r.validate(&limits()), Err(Rejection::Schema { got: 99 }));
+    }
+
+    #[test]
+    fn robot_out_of_range_is_rejected() {
+        let mut r = good_report();
+        r.meta.sender = 10;
+        assert!(matches!(
+            r.validate(&limits()),
+            Err(Rejection::OutOfRange {
+                field: "report.sender"
+            })
+        ));
+    }
+
+    #[test]
+    fn nan_is_rejected() {
+        let mut r = good_report();
+        r.velocity.x = f32::NAN;
+        assert!(matches!(
+            r.validate(&limits()),
+            Err(Rejection::NonFinite {
+                field: "report.velocity"
+            })
+        ));
+        let mut r = good_report();
+        r.detections[0].intensity = f32::INFINITY;
+        assert!(r.validate(&limits()).is_err());
+    }
+
+    #[test]
+    fn detection_count_beyond_the_array_is_rejected() {
+        let mut r = good_report();
+        r.n_detections = MAX_SEEN_FIRES as u32 + 1;
+        assert!(r.validate(&limits()).is_err());
+        r.n_detections = MAX_SEEN_FIRES as u32;
+        assert_eq!(r.validate(&limits()), Ok(()));
+    }
+
+    #[test]
+    fn sense_checks_fire_type_and_intensity() {
+        let mut s = RobotSense {
+            robot: 2,
+            n_fires: 1,
+            ..Default::default()
+        };
+        assert_eq!(s.validate(&limits()), Ok(()));
+        s.fires[0].fire_type = MAX_FIRE_TYPES as u32;
+        assert!(s.validate(&limits()).is_err());
+        s.fires[0].fire_type = 0;
+        s.fires[0].intensity = 1.5;
+        assert!(s.validate(&limits()).is_err());
+    }
+}

@@ -1,0 +1,416 @@
+//! Typed ports. A publisher stamps, publishes and wakes; a subscriber validates, counts and
+//! tracks gaps. Callers never see an unchecked sample.
+
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::marker::PhantomData;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher as IoxPublisher;
+use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+
+use crate::clock::monotonic_ns;
+use crate::messages::{Limits, Meta, SCHEMA_VERSION};
+use crate::topics::{self, Message, MessageTopic, SliceTopic};
+use crate::validate::{ReceiveStats, Rejection, Validate};
+use crate::{Bus, BusError, io_err, setup_err};
+
+/// Fills in the [`Meta`] of outgoing messages.
+#[derive(Debug)]
+struct Stamp {
+    sender: u32,
+    seq: u64,
+}
+
+impl Stamp {
+    fn next(&mut self) -> Meta {
+        self.seq += 1;
+        Meta {
+            schema: SCHEMA_VERSION,
+            sender: self.sender,
+            seq: self.seq,
+            sent_ns: monotonic_ns(),
+        }
+    }
+}
+
+/// Per-sender sequence tracking: a gap means the queue overflowed and samples were lost.
+#[derive(Debug, Default)]
+struct Gaps {
+    last: RefCell<HashMap<u32, u64>>,
+}
+
+impl Gaps {
+    /// Returns how many samples from `meta.sender` were skipped since the previous one seen
+    /// (the first sample seen of a sender counts nothing: a late joiner missed nothing). A sequence
+    /// that restarts (a restarted sender) is a new stream, not a loss.
+    fn observe(&self, meta: &Meta) -> u64 {
+        let mut last = self.last.borrow_mut();
+        let prev = last.insert(meta.sender, meta.seq);
+        match prev {
+            Some(p) if meta.seq > p => meta.seq - p - 1,
+            _ => 0,
+        }
+    }
+}
+
+fn notify(notifier: &Notifier<ipc::Service>) -> Result<(), BusError> {
+    notifier
+        .notify_with_custom_event_id(EventId::new(topics::EVENT_SAMPLE))
+        .map(|_| ())
+        .map_err(|e| io_err("notify", e))
+}
+
+fn notifier(
+    bus: &Bus,
+    topic: &str,
+    limits: topics::TopicLimits,
+) -> Result<Notifier<ipc::Service>, BusError> {
+    topics::open_event(bus, topic, limits)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| setup_err(format!("create notifier on `{topic}`"), e))
+}
+
+fn listener(
+    bus: &Bus,
+    topic: &str,
+    limits: topics::TopicLimits,
+) -> Result<Listener<ipc::Service>, BusError> {
+    topics::open_event(bus, topic, limits)?
+        .listener_builder()
+        .create()
+        .map_err(|e| setup_err(format!("create listener on `{topic}`"), e))
+}
+
+/// Publishes fixed-size messages of topic `T` and wakes its subscribers.
+#[derive(Debug)]
+pub struct Publisher<T: MessageTopic> {
+    port: IoxPublisher<ipc::Service, T::Msg, ()>,
+    notifier: Notifier<ipc::Service>,
+    stamp: Stamp,
+}
+
+impl<T: MessageTopic> Publisher<T> {
+    pub(crate) fn new(bus: &Bus, sender: u32) -> Result<Self, BusError> {
+        let port = topics::open_message::<T>(bus)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| setup_err(format!("create publisher on `{}`", T::NAME), e))?;
+        let notifier = notifier(bus, T::NAME, T::limits(bus.config().robots as usize))?;
+        Ok(Self {
+            port,
+            notifier,
+            stamp: Stamp { sender, seq: 0 },
+        })
+    }
+
+    /// Stamps `msg` (schema, sender, sequence, time), publishes it and wakes the subscribers.
+    pub fn send(&mut self, mut msg: T::Msg) -> Result<(), BusError> {
+        *msg.meta_mut() = self.stamp.next();
+        self.send_unstamped(msg)
+    }
+
+    /// Publishes `msg` exactly as given, stamp included. For fault injection and for tests
+    /// of the receivers' validation; production code uses [`Publisher::send`].
+    pub fn send_unstamped(&self, msg: T::Msg) -> Result<(), BusError> {
+        let sample = self.port.loan_uninit().map_err(|e| io_err("loan", e))?;
+        sample
+            .write_payload(msg)
+            .send()
+            .map_err(|e| io_err("send", e))?;
+        notify(&self.notifier)
+    }
+
+    /// Delivers history to subscribers that connected since the last send.
+    pub fn update_connections(&self) -> Result<(), BusError> {
+        self.port
+            .update_connections()
+            .map_err(|e| io_err("update connections", e))
+    }
+}
+
+/// Publishes header-plus-slice samples of topic `T`, written in place in shared memory.
+#[derive(Debug)]
+pub struct SlicePublisher<T: SliceTopic> {
+    port: IoxPublisher<ipc::Service, [T::Entry], T::Header>,
+    notifier: Notifier<ipc::Service>,
+    stamp: Stamp,
+    max_len: usize,
+}
+
+impl<T: SliceTopic> SlicePublisher<T> {
+    pub(crate) fn new(bus: &Bus, sender: u32) -> Result<Self, BusError> {
+        let robots = bus.config().robots as usize;
+        let max_len = T::max_entries(robots).max(1);
+        let port = topics::open_slice::<T>(bus)?
+            .publisher_builder()
+            .initial_max_slice_len(max_len)
+            .create()
+            .map_err(|e| setup_err(format!("create publisher on `{}`", T::NAME), e))?;
+        let notifier = notifier(bus, T::NAME, T::limits(robots))?;
+        Ok(Self {
+            port,
+            notifier,
+            stamp: Stamp { sender, seq: 0 },
+            max_len,
+        })
+    }
+
+    /// Publishes one sample of `len` entries: `header` fills the header (its stamp is then
+    /// overwritten), `entry(i)` produces entry `i`, written straight into shared memory.
+    pub fn send_with(
+        &mut self,
+        len: usize,
+        header: impl FnOnce(&mut T::Header),
+        entry: impl FnMut(usize) -> T::Entry,
+    ) -> Result<(), BusError> {
+        let meta = self.stamp.next();
+        self.publish(
+            len,
+            |h| {
+                header(h);
+                *h.meta_mut() = meta;
+            },
+            entry,
+        )
+    }
+
+    /// Like [`SlicePublisher::send_with`] but leaves the header exactly as `header` wrote it,
+    /// stamp included. For fault injection and tests of the receivers' validation.
+    pub fn send_unstamped(
+        &mut self,
+        len: usize,
+        header: impl FnOnce(&mut T::Header),
+        entry: impl FnMut(usize) -> T::Entry,
+    ) -> Result<(), BusError> {
+        self.publish(len, header, entry)
+    }
+
+    fn publish(
+        &mut self,
+        len: usize,
+        header: impl FnOnce(&mut T::Header),
+        entry: impl FnMut(usize) -> T::Entry,
+    ) -> Result<(), BusError> {
+        if len > self.max_len {
+            return Err(BusError::TooLong {
+                topic: T::NAME,
+                len,
+                max: self.max_len,
+            });
+        }
+        let mut sample = self
+            .port
+            .loan_slice_uninit(len)
+            .map_err(|e| io_err("loan", e))?;
+        let mut h = T::Header::default();
+        header(&mut h);
+        *sample.user_header_mut() = h;
+        let sample = sample.write_from_fn(entry);
+        sample.send().map_err(|e| io_err("send", e))?;
+        notify(&self.notifier)
+    }
+}
+
+/// Receives fixed-size messages of topic `T`, validated. Its listener wakes a [`crate::WaitSet`].
+#[derive(Debug)]
+pub struct Subscriber<T: MessageTopic> {
+    port: IoxSubscriber<ipc::Service, T::Msg, ()>,
+    listener: Listener<ipc::Service>,
+    limits: Limits,
+    stats: ReceiveStats,
+    gaps: Gaps,
+}
+
+impl<T: MessageTopic> Subscriber<T> {
+    pub(crate) fn new(bus: &Bus) -> Result<Self, BusError> {
+        let port = topics::open_message::<T>(bus)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| setup_err(format!("create subscriber on `{}`", T::NAME), e))?;
+        let listener = listener(bus, T::NAME, T::limits(bus.config().robots as usize))?;
+        Ok(Self {
+            port,
+            listener,
+            limits: bus.limits(),
+            stats: ReceiveStats::default(),
+            gaps: Gaps::default(),
+        })
+    }
+
+    /// Takes every queued sample; calls `accept` with a copy of each valid one, in arrival
+    /// order. Invalid samples are counted and skipped. Returns how many were accepted.
+    pub fn drain(&self, mut accept: impl FnMut(T::Msg)) -> Result<usize, BusError> {
+        let mut n = 0;
+        while let Some(sample) = self.port.receive().map_err(|e| io_err("receive", e))? {
+            // A copy first: the check and the use then see the same bytes.
+            let msg = *sample.payload();
+            drop(sample);
+            match msg.validate(&self.limits) {
+                Ok(()) => {
+                    self.stats.add_dropped(self.gaps.observe(msg.meta()));
+                    self.stats.accept();
+                    accept(msg);
+                    n += 1;
+                }
+                Err(why) => self.reject(why),
+            }
+        }
+        Ok(n)
+    }
+
+    /// The newest valid sample in the queue, if any (older ones are taken and discarded).
+    pub fn latest(&self) -> Result<Option<T::Msg>, BusError> {
+        let mut last = None;
+        self.drain(|m| last = Some(m))?;
+        Ok(last)
+    }
+
+    /// Counts a sample the caller found unusable (e.g. stale) after it passed validation.
+    pub fn reject(&self, why: Rejection) {
+        tracing::debug!(topic = T::NAME, %why, "rejected sample");
+        self.stats.reject(why);
+    }
+
+    /// What this port accepted, rejected and saw dropped.
+    pub fn stats(&self) -> &ReceiveStats {
+        &self.stats
+    }
+}
+
+/// A validated slice sample, borrowed from shared memory for the duration of a callback.
+#[derive(Debug)]
+pub struct SliceView<'a, T: SliceTopic> {
+    header: T::Header,
+    entries: &'a [T::Entry],
+    limits: Limits,
+    stats: &'a ReceiveStats,
+    _topic: PhantomData<T>,
+}
+
+impl<'a, T: SliceTopic> SliceView<'a, T> {
+    /// The header (validated, copied).
+    pub fn header(&self) -> &T::Header {
+        &self.header
+    }
+
+    /// Entries in the slice.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// True if the slice is empty.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// Entry `i`, copied out and validated. A bad or missing entry is counted as a rejection.
+    pub fn entry(&self, i: usize) -> Result<T::Entry, Rejection> {
+        let Some(e) = self.entries.get(i).copied() else {
+            let why = Rejection::OutOfRange {
+                field: "entry index",
+            };
+            self.stats.reject(why);
+            return Err(why);
+        };
+        e.validate(&self.limits)
+            .inspect_err(|why| self.stats.reject(*why))?;
+        Ok(e)
+    }
+
+    /// Every entry, validated; one bad entry rejects the whole sample (nothing half-applied).
+    /// Zero-copy: the slice is the shared memory itself.
+    pub fn entries(&self) -> Result<&'a [T::Entry], Rejection> {
+        for e in self.entries {
+            e.validate(&self.limits)
+                .inspect_err(|why| self.stats.reject(*why))?;
+        }
+        Ok(self.entries)
+    }
+}
+
+/// Receives header-plus-slice samples of topic `T`. The header and length are validated on
+/// receipt; entries when read, so a robot reading its own entry of a 1000-robot frame pays for
+/// one entry, not a thousand.
+#[derive(Debug)]
+pub struct SliceSubscriber<T: SliceTopic> {
+    port: IoxSubscriber<ipc::Service, [T::Entry], T::Header>,
+    listener: Listener<ipc::Service>,
+    limits: Limits,
+    stats: ReceiveStats,
+    gaps: Gaps,
+}
+
+impl<T: SliceTopic> SliceSubscriber<T> {
+    pub(crate) fn new(bus: &Bus) -> Result<Self, BusError> {
+        let port = topics::open_slice::<T>(bus)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| setup_err(format!("create subscriber on `{}`", T::NAME), e))?;
+        let listener = listener(bus, T::NAME, T::limits(bus.config().robots as usize))?;
+        Ok(Self {
+            port,
+            listener,
+            limits: bus.limits(),
+            stats: ReceiveStats::default(),
+            gaps: Gaps::default(),
+        })
+    }
+
+    /// Takes every queued sample; calls `accept` for each one whose header is valid, in
+    /// arrival order, while the sample is borrowed. Returns how many were accepted.
+    pub fn drain(&self, mut accept: impl FnMut(&SliceView<'_, T>)) -> Result<usize, BusError> {
+        let mut n = 0;
+        while let Some(sample) = self.port.receive().map_err(|e| io_err("receive", e))? {
+            let header = *sample.user_header();
+            let entries = sample.payload();
+            let checked = header
+                .validate(&self.limits)
+                .and_then(|()| T::check_len(&header, entries.len()));
+            match checked {
+                Ok(()) => {
+                    self.stats.add_dropped(self.gaps.observe(header.meta()));
+                    self.stats.accept();
+                    let view = SliceView {
+                        header,
+                        entries,
+                        limits: self.limits,
+                        stats: &self.stats,
+                        _topic: PhantomData,
+                    };
+                    accept(&view);
+                    n += 1;
+                }
+                Err(why) => self.reject(why),
+            }
+        }
+        Ok(n)
+    }
+
+    /// Counts a sample the caller found unusable (e.g. stale) after it passed validation.
+    pub fn reject(&self, why: Rejection) {
+        tracing::debug!(topic = T::NAME, %why, "rejected sample");
+        self.stats.reject(why);
+    }
+
+    /// What this port accepted, rejected and saw dropped.
+    pub fn stats(&self) -> &ReceiveStats {
+        &self.stats
+    }
+}
+
+impl<T: MessageTopic> crate::waiter::Wakeup for Subscriber<T> {
+    fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+}
+
+impl<T: SliceTopic> crate::waiter::Wakeup for SliceSubscriber<T> {
+    fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+}

@@ -1,0 +1,167 @@
+//! Ports of one run, exercised between two nodes in one process: delivery, wake-up,
+//! validation of malformed samples, gap counting, and leaving nothing behind.
+
+use std::time::Duration;
+
+use bus::topics::{FrameTopic, ReportTopic};
+use bus::{Bus, BusConfig, REPORT_TICK, RobotReport, RobotSense, WaitSet, Wake};
+
+/// Removes the run's files when the test ends, also when it fails.
+struct RunFiles(BusConfig);
+impl Drop for RunFiles {
+    fn drop(&mut self) {
+        let _ = bus::liveness::purge(&self.0);
+    }
+}
+
+fn config(robots: u32) -> RunFiles {
+    RunFiles(BusConfig::unique(&std::env::temp_dir(), robots).unwrap())
+}
+
+const PATIENCE: Duration = Duration::from_secs(10);
+
+fn report(tick: u64) -> RobotReport {
+    RobotReport {
+        tick,
+        kind: REPORT_TICK,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn a_report_arrives_wakes_the_waiter_and_is_validated() {
+    let run = config(4);
+    {
+        let owner = Bus::join(&run.0, "orchestrator").unwrap();
+        let _services = owner.create_services().unwrap();
+        let robot = Bus::join(&run.0, "robot-1").unwrap();
+        let inbox = owner.subscriber::<ReportTopic>().unwrap();
+        let mut outbox = robot.publisher::<ReportTopic>(1).unwrap();
+
+        let set = WaitSet::new().unwrap();
+        let waiter = set.attach(&[&inbox]).unwrap();
+        assert_eq!(waiter.wait(Duration::ZERO).unwrap(), Wake::Timeout);
+
+        outbox.send(report(7)).unwrap();
+        assert!(waiter.wait(PATIENCE).unwrap().is_ready(0));
+        let mut got = Vec::new();
+        inbox.drain(|r| got.push(r)).unwrap();
+        assert_eq!(got.len(), 1);
+        assert_eq!(got[0].tick, 7);
+        assert_eq!(got[0].meta.sender, 1);
+        assert_eq!(got[0].meta.seq, 1);
+
+        // A sample with an unknown schema, one with NaN and one naming a robot that does not
+        // exist are all rejected and counted; the port keeps working.
+        let mut bad = report(8);
+        bad.meta.schema = 77;
+        outbox.send_unstamped(bad).unwrap();
+        let mut nan = report(8);
+        nan.meta = got[0].meta;
+        nan.velocity.x = f32::NAN;
+        outbox.send_unstamped(nan).unwrap();
+        let mut stranger = report(8);
+        stranger.meta = got[0].meta;
+        stranger.meta.sender = 4;
+        outbox.send_unstamped(stranger).unwrap();
+        outbox.send(report(9)).unwrap();
+        assert!(waiter.wait(PATIENCE).unwrap().is_ready(0));
+        let mut ticks = Vec::new();
+        inbox.drain(|r| ticks.push(r.tick)).unwrap();
+        assert_eq!(ticks, vec![9]);
+        assert_eq!(inbox.stats().rejected(), 3);
+        assert_eq!(inbox.stats().accepted(), 2);
+        assert_eq!(inbox.stats().dropped(), 0);
+    }
+    let left = bus::liveness::purge(&run.0).unwrap();
+    // iceoryx2 keeps one management file per prefix by design; nothing else may remain.
+    assert!(
+        left.shm_files.iter().all(|f| f.ends_with(".global_mgmt")),
+        "{left:?}"
+    );
+    assert!(bus::liveness::leftovers(&run.0).unwrap().is_empty());
+}
+
+#[test]
+fn overflow_is_counted_as_dropped() {
+    let run = config(2);
+    let owner = Bus::join(&run.0, "orchestrator").unwrap();
+    let _services = owner.create_services().unwrap();
+    let inbox = owner.subscriber::<ReportTopic>().unwrap();
+    let mut outbox = owner.publisher::<ReportTopic>(0).unwrap();
+    // Gaps count from the first sample seen of a sender (a late joiner missed nothing).
+    outbox.send(report(0)).unwrap();
+    assert_eq!(inbox.drain(|_| {}).unwrap(), 1);
+    // The report queue holds 4 per publisher; 10 sent without reading loses 6.
+    for t in 1..=10 {
+        outbox.send(report(t)).unwrap();
+    }
+    let mut ticks = Vec::new();
+    inbox.drain(|r| ticks.push(r.tick)).unwrap();
+    assert_eq!(ticks, vec![7, 8, 9, 10]);
+    assert_eq!(inbox.stats().dropped(), 6);
+}
+
+#[test]
+fn a_frame_is_read_in_place_and_bad_entries_are_rejected() {
+    let run = config(3);
+    let owner = Bus::join(&run.0, "orchestrator").unwrap();
+    let _services = owner.create_services().unwrap();
+    let mut frames = owner
+        .slice_publisher::<FrameTopic>(bus::SENDER_ORCHESTRATOR)
+        .unwrap();
+    let robot = Bus::join(&run.0, "robot-2").unwrap();
+    let frame_in = robot.slice_subscriber::<FrameTopic>().unwrap();
+
+    frames
+        .send_with(
+            3,
+            |h| {
+                h.tick = 5;
+                h.robots = 3;
+            },
+            |i| {
+                let mut s = RobotSense {
+                    robot: i as u32,
+                    ..Default::default()
+                };
+                if i == 1 {
+                    s.battery = f32::NAN;
+                }
+                s
+            },
+        )
+        .unwrap();
+    let mut seen = Vec::new();
+    frame_in
+        .drain(|view| {
+            seen.push((
+                view.header().tick,
+                view.entry(2).map(|e| e.robot),
+                view.entry(1).is_err(),
+            ));
+            assert!(
+                view.entries().is_err(),
+                "one bad entry rejects the whole slice"
+            );
+        })
+        .unwrap();
+    assert_eq!(seen, vec![(5, Ok(2), true)]);
+
+    // A header that disagrees with its slice is rejected before any entry is read.
+    frames
+        .send_with(3, |h| h.robots = 2, |_| RobotSense::default())
+        .unwrap();
+    assert_eq!(
+        frame_in.drain(|_| panic!("must not be delivered")).unwrap(),
+        0
+    );
+    assert!(frame_in.stats().rejected() >= 3);
+
+    // Longer than the bus was sized for: refused at the sender.
+    assert!(
+        frames
+            .send_with(4, |h| h.robots = 4, |_| RobotSense::default())
+            .is_err()
+    );
+}
