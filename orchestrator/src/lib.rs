@@ -1,1 +1,5 @@
 //! placeholder
+
+pub mod render;
+pub mod scenario;
+pub mod world;

@@ -1,0 +1,239 @@
+//! Figures of the world like the paper's figures 2 and 3: the arena, walls as blue lines,
+//! fires as circles sized by intensity (extinguished ones faint), robots as dots coloured by
+//! type (depleted ones hollow, lost ones crossed), optionally a thin line from each robot to
+//! its target. `png` rasterises with resvg; it has no text support here, so the title and the
+//! legend exist only in the SVG.
+
+use std::fmt::Write as _;
+
+use crate::world::{Point, RobotStatus, World};
+
+/// Pixels of the longer arena side.
+const LONG_SIDE_PX: f64 = 1000.0;
+/// Margin around the arena, pixels.
+const MARGIN_PX: f64 = 24.0;
+
+const ROBOT_COLOURS: [&str; 6] = [
+    "#1b9e77", "#7570b3", "#e7298a", "#66a61e", "#a6761d", "#17becf",
+];
+const FIRE_COLOURS: [&str; 5] = ["#ff7f00", "#e31a1c", "#9e0142", "#fdae61", "#d95f02"];
+const OBSTACLE_COLOUR: &str = "#1f3fff";
+
+/// Why a PNG could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// The SVG did not parse.
+    #[error("cannot parse the SVG: {0}")]
+    Parse(String),
+    /// The picture has no usable size.
+    #[error("cannot allocate a {width}×{height} picture")]
+    Size {
+        /// Width, pixels.
+        width: u32,
+        /// Height, pixels.
+        height: u32,
+    },
+    /// PNG encoding failed.
+    #[error("cannot encode the PNG: {0}")]
+    Encode(String),
+}
+
+/// The world as an SVG picture.
+pub fn svg(world: &World, title: &str) -> String {
+    svg_with_targets(world, title, &[])
+}
+
+/// The world as an SVG picture, with a thin line from each listed robot to its target point.
+pub fn svg_with_targets(world: &World, title: &str, targets: &[(u32, Point)]) -> String {
+    let scenario = world.scenario();
+    let arena = scenario.arena();
+    let scale = LONG_SIDE_PX / arena.width.max(arena.height);
+    let (w_px, h_px) = (
+        arena.width * scale + 2.0 * MARGIN_PX,
+        arena.height * scale + 2.0 * MARGIN_PX,
+    );
+    let mut s = String::with_capacity(64 * 1024);
+    // Writing into a String cannot fail; results are ignored for brevity.
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w_px:.0}" height="{h_px:.0}" viewBox="0 0 {w_px:.0} {h_px:.0}">"#
+    );
+    let _ = writeln!(s, "<title>{}</title>", escape(title));
+    let _ = writeln!(
+        s,
+        r#"<rect x="0" y="0" width="{w_px:.0}" height="{h_px:.0}" fill="white"/>"#
+    );
+    // World coordinates (metres, y up) inside this group.
+    let _ = writeln!(
+        s,
+        r#"<g transform="translate({MARGIN_PX} {:.3}) scale({scale:.6} {:.6})">"#,
+        MARGIN_PX + arena.height * scale,
+        -scale
+    );
+    let px = 1.0 / scale; // one pixel in metres
+    let _ = writeln!(
+        s,
+        r##"<rect x="0" y="0" width="{}" height="{}" fill="#fbfbf7" stroke="#333333" stroke-width="{:.4}"/>"##,
+        arena.width,
+        arena.height,
+        2.0 * px
+    );
+
+    for f in world.fires() {
+        let ty = scenario.fire_types().get(f.fire_type);
+        let colour = FIRE_COLOURS[f.fire_type % FIRE_COLOURS.len()];
+        if f.is_burning() {
+            let r = f.radius.max(3.0 * px);
+            let _ = writeln!(
+                s,
+                r#"<circle cx="{:.3}" cy="{:.3}" r="{r:.3}" fill="{colour}" fill-opacity="{:.3}" stroke="{colour}" stroke-width="{:.4}"/>"#,
+                f.position.x,
+                f.position.y,
+                0.25 + 0.6 * f.intensity,
+                1.5 * px
+            );
+        } else {
+            let r = ty.map_or(1.0, |t| 0.5 * t.radius).max(3.0 * px);
+            let _ = writeln!(
+                s,
+                r##"<circle cx="{:.3}" cy="{:.3}" r="{r:.3}" fill="none" stroke="#999999" stroke-opacity="0.5" stroke-width="{:.4}" stroke-dasharray="{:.4} {:.4}"/>"##,
+                f.position.x,
+                f.position.y,
+                1.5 * px,
+                4.0 * px,
+                3.0 * px
+            );
+        }
+    }
+
+    for o in scenario.obstacles() {
+        let _ = writeln!(
+            s,
+            r#"<line x1="{:.3}" y1="{:.3}" x2="{:.3}" y2="{:.3}" stroke="{OBSTACLE_COLOUR}" stroke-width="{:.4}" stroke-linecap="round"/>"#,
+            o.a.x,
+            o.a.y,
+            o.b.x,
+            o.b.y,
+            4.0 * px
+        );
+    }
+
+    for (id, target) in targets {
+        let Some(r) = world.robot(*id) else { continue };
+        if !target.is_finite() {
+            continue;
+        }
+        let colour = ROBOT_COLOURS[r.robot_type % ROBOT_COLOURS.len()];
+        let _ = writeln!(
+            s,
+            r#"<line x1="{:.3}" y1="{:.3}" x2="{:.3}" y2="{:.3}" stroke="{colour}" stroke-opacity="0.45" stroke-width="{:.4}"/>"#,
+            r.position.x,
+            r.position.y,
+            target.x,
+            target.y,
+            1.0 * px
+        );
+    }
+
+    for r in world.robots() {
+        let colour = ROBOT_COLOURS[r.robot_type % ROBOT_COLOURS.len()];
+        let radius = r.radius.max(3.5 * px);
+        let (x, y) = (r.position.x, r.position.y);
+        match r.status {
+            RobotStatus::Active => {
+                let _ = writeln!(
+                    s,
+                    r#"<circle cx="{x:.3}" cy="{y:.3}" r="{radius:.3}" fill="{colour}"/>"#
+                );
+            }
+            RobotStatus::Depleted => {
+                let _ = writeln!(
+                    s,
+                    r#"<circle cx="{x:.3}" cy="{y:.3}" r="{radius:.3}" fill="white" stroke="{colour}" stroke-width="{:.4}"/>"#,
+                    1.5 * px
+                );
+            }
+            RobotStatus::Lost => {
+                let d = radius * 1.3;
+                let _ = writeln!(
+                    s,
+                    r##"<circle cx="{x:.3}" cy="{y:.3}" r="{radius:.3}" fill="{colour}" fill-opacity="0.35"/><path d="M {:.3} {:.3} L {:.3} {:.3} M {:.3} {:.3} L {:.3} {:.3}" stroke="#000000" stroke-width="{:.4}"/>"##,
+                    x - d,
+                    y - d,
+                    x + d,
+                    y + d,
+                    x - d,
+                    y + d,
+                    x + d,
+                    y - d,
+                    1.5 * px
+                );
+            }
+        }
+    }
+    let _ = writeln!(s, "</g>");
+
+    // Labels: SVG only (the PNG renderer is built without text).
+    let _ = writeln!(
+        s,
+        r##"<text x="{MARGIN_PX}" y="{:.0}" font-family="sans-serif" font-size="14" fill="#222222">{}</text>"##,
+        MARGIN_PX - 7.0,
+        escape(&format!(
+            "{title} — tick {}, {} burning, {} active robots, prevented {:.1} %",
+            world.tick(),
+            world.burning_fires(),
+            world.active_robots(),
+            100.0 * world.prevented_fraction()
+        ))
+    );
+    let mut legend = String::new();
+    for (i, t) in scenario.fleet().types.iter().enumerate() {
+        let _ = write!(
+            legend,
+            r#"<tspan fill="{}">● {}</tspan>  "#,
+            ROBOT_COLOURS[i % ROBOT_COLOURS.len()],
+            escape(&t.name)
+        );
+    }
+    for (i, t) in scenario.fire_types().iter().enumerate() {
+        let _ = write!(
+            legend,
+            r#"<tspan fill="{}">◯ {} (q {})</tspan>  "#,
+            FIRE_COLOURS[i % FIRE_COLOURS.len()],
+            escape(&t.name),
+            t.danger
+        );
+    }
+    let _ = writeln!(
+        s,
+        r#"<text x="{MARGIN_PX}" y="{:.0}" font-family="sans-serif" font-size="12">{legend}</text>"#,
+        h_px - 7.0
+    );
+    let _ = writeln!(s, "</svg>");
+    s
+}
+
+/// Rasterises an SVG (as made by `svg`) to PNG bytes.
+pub fn png(svg: &str) -> Result<Vec<u8>, RenderError> {
+    let tree = resvg::usvg::Tree::from_str(svg, &resvg::usvg::Options::default())
+        .map_err(|e| RenderError::Parse(e.to_string()))?;
+    let size = tree.size().to_int_size();
+    let (width, height) = (size.width(), size.height());
+    let mut pixmap =
+        resvg::tiny_skia::Pixmap::new(width, height).ok_or(RenderError::Size { width, height })?;
+    resvg::render(
+        &tree,
+        resvg::tiny_skia::Transform::default(),
+        &mut pixmap.as_mut(),
+    );
+    pixmap
+        .encode_png()
+        .map_err(|e| RenderError::Encode(e.to_string()))
+}
+
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}

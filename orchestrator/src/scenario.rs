@@ -1,0 +1,1193 @@
+//! Scenario files: the arena, walls, the robot fleet, fire types and scheduled fires, and the
+//! planning settings, read from TOML and validated before anything runs.
+//!
+//! Every error names the file, the line and column, and the field as a path like
+//! `robots.types[1].quality.grass`, both for what serde rejects (unknown fields, wrong types,
+//! negative counts, NaN) and for what validation finds afterwards (a wall outside the arena, an
+//! unknown fire type, more robots than the bus holds): the field path is looked up in the
+//! spanned TOML document (`toml::de::DeTable`).
+//!
+//! Units: metres, seconds for `dt` and robot speeds (m/s); fire growth and arrival rates are per
+//! tick; battery in abstract energy units.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::Path;
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
+
+use crate::world::geometry::{Point, Segment};
+
+/// The embedded default scenario: the paper's experiment (100 robots, 5 fires, a wall, 2000
+/// ticks).
+pub const PAPER_TOML: &str = include_str!("../../scenarios/paper.toml");
+
+/// Where in a file something is (1-based).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Location {
+    /// Line, from 1.
+    pub line: usize,
+    /// Column in characters, from 1.
+    pub column: usize,
+}
+
+/// Why a scenario was rejected. Displays as `file:line:col: field `path`: reason`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{origin}: cannot read the scenario: {reason}")]
+    Read {
+        /// The file.
+        origin: String,
+        /// The OS error.
+        reason: String,
+    },
+    /// The text is not TOML.
+    #[error("{origin}:{}:{}: {reason}", .location.line, .location.column)]
+    Syntax {
+        /// The file.
+        origin: String,
+        /// Where the parser stopped.
+        location: Location,
+        /// The parser's message.
+        reason: String,
+    },
+    /// A field is missing, unknown, of the wrong type or out of range.
+    #[error("{origin}{}: field `{field}`: {reason}", at(.location))]
+    Field {
+        /// The file.
+        origin: String,
+        /// Where the field is; `None` when it is not in the file (a value set by an override,
+        /// a missing top-level table).
+        location: Option<Location>,
+        /// Path of the field, like `obstacles[2].to`.
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+fn at(location: &Option<Location>) -> String {
+    location.map_or_else(String::new, |l| format!(":{}:{}", l.line, l.column))
+}
+
+impl ScenarioError {
+    /// The field path, for field errors.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            Self::Field { field, .. } => Some(field),
+            _ => None,
+        }
+    }
+
+    /// The location in the file, when known.
+    pub fn location(&self) -> Option<Location> {
+        match self {
+            Self::Read { .. } => None,
+            Self::Syntax { location, .. } => Some(*location),
+            Self::Field { location, .. } => *location,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Validated scenario
+
+/// The rectangular arena `[0, width] × [0, height]`, metres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Arena {
+    /// Extent along x, metres.
+    pub width: f64,
+    /// Extent along y, metres.
+    pub height: f64,
+}
+
+impl Arena {
+    /// Whether `p` lies in the closed rectangle.
+    pub fn contains(&self, p: Point) -> bool {
+        (0.0..=self.width).contains(&p.x) && (0.0..=self.height).contains(&p.y)
+    }
+
+    /// The four border walls.
+    pub fn boundary(&self) -> [Segment; 4] {
+        let (w, h) = (self.width, self.height);
+        let c = [
+            Point::new(0.0, 0.0),
+            Point::new(w, 0.0),
+            Point::new(w, h),
+            Point::new(0.0, h),
+        ];
+        [
+            Segment::new(c[0], c[1]),
+            Segment::new(c[1], c[2]),
+            Segment::new(c[2], c[3]),
+            Segment::new(c[3], c[0]),
+        ]
+    }
+}
+
+/// Axis-aligned rectangle where robots start.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Region {
+    /// Lower-left corner.
+    pub min: Point,
+    /// Upper-right corner.
+    pub max: Point,
+}
+
+/// One kind of robot. Robot ids are given out by type in declaration order: the first
+/// `types[0].count` ids are of type 0, and so on.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RobotType {
+    /// Name, unique in the scenario.
+    pub name: String,
+    /// How many robots of this type (resolved from `count` or `share`).
+    pub count: u32,
+    /// Disc radius, metres.
+    pub radius: f64,
+    /// Speed limit, m/s.
+    pub speed: f64,
+    /// Sensing range, metres from the robot centre to a fire's edge.
+    pub sensor_range: f64,
+    /// Reach of its extinguisher, metres from the robot centre to a fire's edge.
+    pub suppression_range: f64,
+    /// Battery capacity, energy units (a robot starts full).
+    pub battery: f64,
+    /// Energy per metre driven.
+    pub drain_per_metre: f64,
+    /// Energy per tick spent suppressing.
+    pub drain_per_suppression: f64,
+    /// TRUE probability that one suppression attempt on a fire of each type succeeds, indexed
+    /// by fire type. Only the world knows this.
+    pub quality: Vec<f64>,
+    /// The Analyzer's PRIOR belief about `quality`, indexed by fire type.
+    pub prior: Vec<f64>,
+}
+
+/// The robots.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Fleet {
+    /// Number of robots (sum of the type counts).
+    pub count: u32,
+    /// Where they start (uniformly, clear of walls).
+    pub spawn: Region,
+    /// Their types.
+    pub types: Vec<RobotType>,
+}
+
+impl Fleet {
+    /// The type index of robot `id`, or `None` past the fleet.
+    pub fn type_of(&self, id: u32) -> Option<usize> {
+        let mut first = 0u32;
+        for (t, ty) in self.types.iter().enumerate() {
+            let end = first.saturating_add(ty.count);
+            if id < end {
+                return Some(t);
+            }
+            first = end;
+        }
+        None
+    }
+}
+
+/// One kind of fire.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FireType {
+    /// Name, unique in the scenario.
+    pub name: String,
+    /// Danger `q` on the paper's Table I scale, `(0, 1]`: damage per tick at full intensity.
+    pub danger: f64,
+    /// Radius at intensity 1, metres (the radius scales with the square root of intensity).
+    pub radius: f64,
+    /// Logistic growth rate per tick.
+    pub growth: f64,
+    /// Standard deviation of the per-tick growth-rate noise.
+    pub growth_noise: f64,
+    /// Poisson arrival rate of new fires of this type, per tick.
+    pub arrival_rate: f64,
+    /// Range of the starting intensity of random arrivals, `(low, high)`.
+    pub initial_intensity: (f64, f64),
+}
+
+/// A fire the scenario places at a given tick.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScheduledFire {
+    /// The tick it appears at (fires after the last tick never appear).
+    pub tick: u32,
+    /// Its centre.
+    pub position: Point,
+    /// Index into the fire types.
+    pub fire_type: usize,
+    /// Starting intensity.
+    pub intensity: f64,
+}
+
+/// How suppression works.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SuppressionModel {
+    /// Intensity removed by one successful attempt.
+    pub step: f64,
+    /// A fire whose intensity falls to this or below is out.
+    pub out_below: f64,
+}
+
+/// Objective of the allocation (see MODEL.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Objective {
+    /// `Σ_j w_j (1 − Π (1 − e_ij))`: robots attack independently.
+    Saturating,
+    /// `Σ_j w_j min(1, Σ e_ij)`: the paper's eq. 6–7, capped.
+    Additive,
+}
+
+/// Planning settings, consumed by the integrator (analyzer and planner).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Planning {
+    /// Ticks per planning epoch.
+    pub epoch_ticks: u32,
+    /// Budget `C_des` on the total cost of an assignment, if any.
+    pub budget: Option<f64>,
+    /// Objective.
+    pub objective: Objective,
+}
+
+/// A validated scenario. Built only by parsing (`from_toml`, `from_path`, `paper`) or by
+/// `with_overrides`, so every value in it has been checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    origin: String,
+    source: Arc<str>,
+    raw: RawScenario,
+    overrides: Overrides,
+    name: String,
+    seed: u64,
+    ticks: u32,
+    dt: f64,
+    arena: Arena,
+    obstacles: Vec<Segment>,
+    fleet: Fleet,
+    fire_types: Vec<FireType>,
+    fires: Vec<ScheduledFire>,
+    suppression: SuppressionModel,
+    planning: Planning,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct Overrides {
+    robots: bool,
+    ticks: bool,
+    seed: bool,
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn from_path(path: &Path) -> Result<Self, ScenarioError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Read {
+            origin: origin.clone(),
+            reason: e.to_string(),
+        })?;
+        Self::from_toml(&text, &origin)
+    }
+
+    /// Parses and validates scenario text; `origin` names it in errors (a file path).
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        let raw = parse_raw(text, origin)?;
+        build(
+            raw,
+            Arc::from(text),
+            origin.to_owned(),
+            Overrides::default(),
+        )
+    }
+
+    /// The embedded default: the paper's experiment.
+    pub fn paper() -> Result<Self, ScenarioError> {
+        Self::from_toml(PAPER_TOML, "scenarios/paper.toml (embedded)")
+    }
+
+    /// The same scenario with the robot count, tick count or seed replaced, validated again.
+    /// With per-type `count`s, a new robot count rescales them in proportion.
+    pub fn with_overrides(
+        &self,
+        robots: Option<u32>,
+        ticks: Option<u32>,
+        seed: Option<u64>,
+    ) -> Result<Self, ScenarioError> {
+        let mut raw = self.raw.clone();
+        let mut overrides = self.overrides;
+        if let Some(n) = robots {
+            raw.robots.count = n;
+            overrides.robots = true;
+        }
+        if let Some(t) = ticks {
+            raw.ticks = t;
+            overrides.ticks = true;
+        }
+        if let Some(s) = seed {
+            raw.seed = s;
+            overrides.seed = true;
+        }
+        build(raw, self.source.clone(), self.origin.clone(), overrides)
+    }
+
+    /// Checks the limits of the runtime: the bus holds at most `max_robots` robots.
+    pub fn validate(&self, max_robots: usize) -> Result<(), ScenarioError> {
+        let n = usize::try_from(self.fleet.count).unwrap_or(usize::MAX);
+        if n > max_robots {
+            return Err(self.error(Invalid::new(
+                FieldPath::root().key("robots").key("count"),
+                format!("{n} robots exceed the bus maximum of {max_robots}"),
+            )));
+        }
+        Ok(())
+    }
+
+    /// Where the scenario came from (a path, or a name for embedded ones).
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+    /// Scenario name (safe as a directory name).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    /// Seed of every random stream of the world.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+    /// Number of ticks to run.
+    pub fn ticks(&self) -> u32 {
+        self.ticks
+    }
+    /// Seconds per tick.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    /// The arena.
+    pub fn arena(&self) -> Arena {
+        self.arena
+    }
+    /// The walls inside the arena.
+    pub fn obstacles(&self) -> &[Segment] {
+        &self.obstacles
+    }
+    /// The robots.
+    pub fn fleet(&self) -> &Fleet {
+        &self.fleet
+    }
+    /// The fire types.
+    pub fn fire_types(&self) -> &[FireType] {
+        &self.fire_types
+    }
+    /// Index of the fire type called `name`.
+    pub fn fire_type_index(&self, name: &str) -> Option<usize> {
+        self.fire_types.iter().position(|f| f.name == name)
+    }
+    /// The scheduled fires, ordered by tick.
+    pub fn scheduled_fires(&self) -> &[ScheduledFire] {
+        &self.fires
+    }
+    /// The suppression model.
+    pub fn suppression(&self) -> SuppressionModel {
+        self.suppression
+    }
+    /// The planning settings.
+    pub fn planning(&self) -> Planning {
+        self.planning
+    }
+
+    fn error(&self, invalid: Invalid) -> ScenarioError {
+        to_error(invalid, &self.source, &self.origin, self.overrides)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Raw (as written) scenario
+
+/// A finite number; NaN and infinities are rejected where they are written.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(try_from = "f64")]
+struct Real(f64);
+
+impl TryFrom<f64> for Real {
+    type Error = String;
+    fn try_from(v: f64) -> Result<Self, String> {
+        if v.is_finite() {
+            Ok(Self(v))
+        } else {
+            Err(format!("must be a finite number, got {v}"))
+        }
+    }
+}
+
+/// `[x, y]`, exactly two finite numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(try_from = "Vec<Real>")]
+struct Coord(Point);
+
+impl TryFrom<Vec<Real>> for Coord {
+    type Error = String;
+    fn try_from(v: Vec<Real>) -> Result<Self, String> {
+        match v.as_slice() {
+            [x, y] => Ok(Self(Point::new(x.0, y.0))),
+            _ => Err(format!("expected [x, y], got {} numbers", v.len())),
+        }
+    }
+}
+
+/// `[low, high]` with `low ≤ high`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(try_from = "Vec<Real>")]
+struct Span2(f64, f64);
+
+impl TryFrom<Vec<Real>> for Span2 {
+    type Error = String;
+    fn try_from(v: Vec<Real>) -> Result<Self, String> {
+        match v.as_slice() {
+            [lo, hi] if lo.0 <= hi.0 => Ok(Self(lo.0, hi.0)),
+            [lo, hi] => Err(format!(
+                "expected [low, high], got low {} > high {}",
+                lo.0, hi.0
+            )),
+            _ => Err(format!("expected [low, high], got {} numbers", v.len())),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    name: String,
+    seed: u64,
+    ticks: u32,
+    dt: Real,
+    arena: RawArena,
+    #[serde(default)]
+    obstacles: Vec<RawSegment>,
+    robots: RawFleet,
+    fire_types: Vec<RawFireType>,
+    #[serde(default)]
+    fires: Vec<RawFire>,
+    suppression: RawSuppression,
+    planning: RawPlanning,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawArena {
+    width: Real,
+    height: Real,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSegment {
+    from: Coord,
+    to: Coord,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFleet {
+    count: u32,
+    spawn: RawRegion,
+    types: Vec<RawRobotType>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRegion {
+    min: Coord,
+    max: Coord,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRobotType {
+    name: String,
+    share: Option<Real>,
+    count: Option<u32>,
+    radius: Real,
+    speed: Real,
+    sensor_range: Real,
+    suppression_range: Real,
+    battery: Real,
+    drain_per_metre: Real,
+    drain_per_suppression: Real,
+    quality: BTreeMap<String, Real>,
+    prior: BTreeMap<String, Real>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFireType {
+    name: String,
+    danger: Real,
+    radius: Real,
+    growth: Real,
+    growth_noise: Real,
+    #[serde(default = "zero")]
+    arrival_rate: Real,
+    initial_intensity: Span2,
+}
+
+fn zero() -> Real {
+    Real(0.0)
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFire {
+    #[serde(default)]
+    tick: u32,
+    at: Coord,
+    #[serde(rename = "type")]
+    fire_type: String,
+    intensity: Real,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSuppression {
+    step: Real,
+    out_below: Real,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPlanning {
+    epoch_ticks: u32,
+    budget: Option<Real>,
+    objective: Objective,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Field paths and locations
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Step {
+    Key(String),
+    Index(usize),
+}
+
+/// A path to a field, displayed like `robots.types[1].quality.grass`.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+struct FieldPath(Vec<Step>);
+
+impl FieldPath {
+    fn root() -> Self {
+        Self(Vec::new())
+    }
+    fn key(&self, k: &str) -> Self {
+        let mut p = self.clone();
+        p.0.push(Step::Key(k.to_owned()));
+        p
+    }
+    fn at(&self, i: usize) -> Self {
+        let mut p = self.clone();
+        p.0.push(Step::Index(i));
+        p
+    }
+}
+
+impl fmt::Display for FieldPath {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.0.is_empty() {
+            return f.write_str("(document)");
+        }
+        for (i, step) in self.0.iter().enumerate() {
+            match step {
+                Step::Key(k) => {
+                    if i > 0 {
+                        f.write_str(".")?;
+                    }
+                    if !k.is_empty()
+                        && k.chars()
+                            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+                    {
+                        f.write_str(k)?;
+                    } else {
+                        write!(f, "{k:?}")?;
+                    }
+                }
+                Step::Index(n) => write!(f, "[{n}]")?,
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A validation failure before it is located in the file.
+#[derive(Debug)]
+struct Invalid {
+    path: FieldPath,
+    reason: String,
+}
+
+impl Invalid {
+    fn new(path: FieldPath, reason: impl Into<String>) -> Self {
+        Self {
+            path,
+            reason: reason.into(),
+        }
+    }
+}
+
+fn ensure(ok: bool, path: &FieldPath, reason: impl FnOnce() -> String) -> Result<(), Invalid> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Invalid::new(path.clone(), reason()))
+    }
+}
+
+fn location_of(text: &str, offset: usize) -> Location {
+    let before = text.get(..offset).unwrap_or(text);
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    Location {
+        line: before.matches('\n').count() + 1,
+        column: before.get(line_start..).map_or(0, |s| s.chars().count()) + 1,
+    }
+}
+
+/// The deepest field whose key or value covers byte `offset`.
+fn path_at(value: &DeValue<'_>, offset: usize, here: &FieldPath) -> Option<FieldPath> {
+    let covers = |s: std::ops::Range<usize>| s.contains(&offset);
+    match value {
+        DeValue::Table(t) => t.iter().find_map(|(k, v)| {
+            let p = here.key(k.get_ref());
+            path_at(v.get_ref(), offset, &p)
+                .or_else(|| (covers(k.span()) || covers(v.span())).then_some(p))
+        }),
+        DeValue::Array(a) => a.iter().enumerate().find_map(|(i, v)| {
+            let p = here.at(i);
+            path_at(v.get_ref(), offset, &p).or_else(|| covers(v.span()).then_some(p))
+        }),
+        _ => None,
+    }
+}
+
+/// Byte offset of the deepest existing prefix of `path` (value span; a table's header).
+fn offset_of(root: &Spanned<DeTable<'_>>, path: &FieldPath) -> Option<usize> {
+    let mut found = None;
+    let mut table: Option<&DeTable<'_>> = Some(root.get_ref());
+    let mut array: Option<&[Spanned<DeValue<'_>>]> = None;
+    for step in &path.0 {
+        let next = match (step, table, array) {
+            (Step::Key(k), Some(t), _) => t.get(k.as_str()),
+            (Step::Index(i), _, Some(a)) => a.get(*i),
+            _ => None,
+        };
+        let Some(v) = next else { break };
+        let span = v.span();
+        if span.start < span.end {
+            found = Some(span.start);
+        }
+        table = v.get_ref().as_table();
+        array = v.get_ref().as_array().map(|a| &a[..]);
+    }
+    found
+}
+
+fn to_error(invalid: Invalid, text: &str, origin: &str, overrides: Overrides) -> ScenarioError {
+    let field = invalid.path.to_string();
+    let overridden = match field.as_str() {
+        "robots.count" => overrides.robots,
+        "ticks" => overrides.ticks,
+        "seed" => overrides.seed,
+        _ => false,
+    };
+    if overridden {
+        return ScenarioError::Field {
+            origin: origin.to_owned(),
+            location: None,
+            field,
+            reason: format!("{} (value set by override)", invalid.reason),
+        };
+    }
+    let location = DeTable::parse(text)
+        .ok()
+        .and_then(|root| offset_of(&root, &invalid.path))
+        .map(|o| location_of(text, o));
+    ScenarioError::Field {
+        origin: origin.to_owned(),
+        location,
+        field,
+        reason: invalid.reason,
+    }
+}
+
+fn parse_raw(text: &str, origin: &str) -> Result<RawScenario, ScenarioError> {
+    let doc = DeTable::parse(text).map_err(|e| ScenarioError::Syntax {
+        origin: origin.to_owned(),
+        location: location_of(text, e.span().map_or(0, |s| s.start)),
+        reason: e.message().trim().to_owned(),
+    })?;
+    let tree = DeValue::Table(doc.get_ref().clone());
+    RawScenario::deserialize(toml::de::Deserializer::from(doc)).map_err(|e| {
+        let span = e.span().unwrap_or(0..0);
+        let mut field = path_at(&tree, span.start, &FieldPath::root()).unwrap_or_default();
+        let mut reason = e.message().trim().to_owned();
+        // serde reports a missing field at the table lacking it: name the field itself.
+        if let Some(name) = reason
+            .strip_prefix("missing field `")
+            .and_then(|r| r.strip_suffix('`'))
+        {
+            field = field.key(name);
+            reason = "required field is missing".to_owned();
+        }
+        ScenarioError::Field {
+            origin: origin.to_owned(),
+            location: (span.start < span.end).then(|| location_of(text, span.start)),
+            field: field.to_string(),
+            reason,
+        }
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Validation
+
+fn build(
+    raw: RawScenario,
+    source: Arc<str>,
+    origin: String,
+    overrides: Overrides,
+) -> Result<Scenario, ScenarioError> {
+    match check(&raw, overrides) {
+        Ok(v) => Ok(Scenario {
+            origin,
+            source,
+            raw,
+            overrides,
+            name: v.name,
+            seed: v.seed,
+            ticks: v.ticks,
+            dt: v.dt,
+            arena: v.arena,
+            obstacles: v.obstacles,
+            fleet: v.fleet,
+            fire_types: v.fire_types,
+            fires: v.fires,
+            suppression: v.suppression,
+            planning: v.planning,
+        }),
+        Err(invalid) => Err(to_error(invalid, &source, &origin, overrides)),
+    }
+}
+
+struct Checked {
+    name: String,
+    seed: u64,
+    ticks: u32,
+    dt: f64,
+    arena: Arena,
+    obstacles: Vec<Segment>,
+    fleet: Fleet,
+    fire_types: Vec<FireType>,
+    fires: Vec<ScheduledFire>,
+    suppression: SuppressionModel,
+    planning: Planning,
+}
+
+fn valid_name(s: &str) -> bool {
+    !s.is_empty()
+        && s.len() <= 64
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+        && s != "."
+        && s != ".."
+}
+
+fn check(raw: &RawScenario, overrides: Overrides) -> Result<Checked, Invalid> {
+    let root = FieldPath::root();
+    ensure(valid_name(&raw.name), &root.key("name"), || {
+        format!(
+            "{:?} is not a usable name: 1 to 64 letters, digits, '-', '_' or '.'",
+            raw.name
+        )
+    })?;
+    ensure(raw.ticks >= 1, &root.key("ticks"), || {
+        "must be at least 1".to_owned()
+    })?;
+    ensure(raw.dt.0 > 0.0, &root.key("dt"), || {
+        format!("seconds per tick must be positive, got {}", raw.dt.0)
+    })?;
+
+    let arena_path = root.key("arena");
+    for (field, v) in [("width", raw.arena.width.0), ("height", raw.arena.height.0)] {
+        ensure(v > 0.0, &arena_path.key(field), || {
+            format!("must be positive, got {v}")
+        })?;
+    }
+    let arena = Arena {
+        width: raw.arena.width.0,
+        height: raw.arena.height.0,
+    };
+    let outside = |p: Point| {
+        format!(
+            "({}, {}) lies outside the arena [0, {}] × [0, {}]",
+            p.x, p.y, arena.width, arena.height
+        )
+    };
+
+    let mut obstacles = Vec::with_capacity(raw.obstacles.len());
+    for (i, o) in raw.obstacles.iter().enumerate() {
+        let p = root.key("obstacles").at(i);
+        for (field, c) in [("from", o.from.0), ("to", o.to.0)] {
+            ensure(arena.contains(c), &p.key(field), || outside(c))?;
+        }
+        let seg = Segment::new(o.from.0, o.to.0);
+        ensure(seg.length() > 0.0, &p, || {
+            "a wall needs two distinct ends".to_owned()
+        })?;
+        obstacles.push(seg);
+    }
+
+    // Suppression first: fire intensities are checked against its threshold.
+    let sp = root.key("suppression");
+    let suppression = SuppressionModel {
+        step: raw.suppression.step.0,
+        out_below: raw.suppression.out_below.0,
+    };
+    ensure(
+        suppression.step > 0.0 && suppression.step <= 1.0,
+        &sp.key("step"),
+        || format!("must be in (0, 1], got {}", suppression.step),
+    )?;
+    ensure(
+        (0.0..1.0).contains(&suppression.out_below),
+        &sp.key("out_below"),
+        || format!("must be in [0, 1), got {}", suppression.out_below),
+    )?;
+
+    let fire_types = check_fire_types(raw, arena, suppression)?;
+    let names: Vec<&str> = fire_types.iter().map(|f| f.name.as_str()).collect();
+    let fleet = check_fleet(raw, arena, &names, overrides)?;
+
+    let mut fires = Vec::with_capacity(raw.fires.len());
+    for (i, f) in raw.fires.iter().enumerate() {
+        let p = root.key("fires").at(i);
+        ensure(arena.contains(f.at.0), &p.key("at"), || outside(f.at.0))?;
+        let fire_type = names
+            .iter()
+            .position(|n| *n == f.fire_type)
+            .ok_or_else(|| {
+                Invalid::new(
+                    p.key("type"),
+                    format!(
+                        "unknown fire type `{}` (known: {})",
+                        f.fire_type,
+                        names.join(", ")
+                    ),
+                )
+            })?;
+        ensure(
+            f.intensity.0 > suppression.out_below && f.intensity.0 <= 1.0,
+            &p.key("intensity"),
+            || {
+                format!(
+                    "must be in ({}, 1] (above suppression.out_below), got {}",
+                    suppression.out_below, f.intensity.0
+                )
+            },
+        )?;
+        fires.push(ScheduledFire {
+            tick: f.tick,
+            position: f.at.0,
+            fire_type,
+            intensity: f.intensity.0,
+        });
+    }
+    // Stable: fires of one tick keep their file order, so their ids follow it.
+    fires.sort_by_key(|f| f.tick);
+
+    let pp = root.key("planning");
+    ensure(
+        raw.planning.epoch_ticks >= 1,
+        &pp.key("epoch_ticks"),
+        || "must be at least 1".to_owned(),
+    )?;
+    if let Some(b) = raw.planning.budget {
+        ensure(b.0 > 0.0, &pp.key("budget"), || {
+            format!("must be positive, got {}", b.0)
+        })?;
+    }
+
+    Ok(Checked {
+        name: raw.name.clone(),
+        seed: raw.seed,
+        ticks: raw.ticks,
+        dt: raw.dt.0,
+        arena,
+        obstacles,
+        fleet,
+        fire_types,
+        fires,
+        suppression,
+        planning: Planning {
+            epoch_ticks: raw.planning.epoch_ticks,
+            budget: raw.planning.budget.map(|b| b.0),
+            objective: raw.planning.objective,
+        },
+    })
+}
+
+fn check_fire_types(
+    raw: &RawScenario,
+    arena: Arena,
+    suppression: SuppressionModel,
+) -> Result<Vec<FireType>, Invalid> {
+    let base = FieldPath::root().key("fire_types");
+    ensure(!raw.fire_types.is_empty(), &base, || {
+        "at least one fire type is needed".to_owned()
+    })?;
+    let mut out: Vec<FireType> = Vec::with_capacity(raw.fire_types.len());
+    let half = arena.width.min(arena.height) / 2.0;
+    for (i, f) in raw.fire_types.iter().enumerate() {
+        let p = base.at(i);
+        ensure(valid_name(&f.name), &p.key("name"), || {
+            format!(
+                "{:?} is not a usable name: letters, digits, '-', '_' or '.'",
+                f.name
+            )
+        })?;
+        ensure(
+            !out.iter().any(|o| o.name == f.name),
+            &p.key("name"),
+            || format!("fire type `{}` is declared twice", f.name),
+        )?;
+        ensure(
+            f.danger.0 > 0.0 && f.danger.0 <= 1.0,
+            &p.key("danger"),
+            || format!("danger is on the paper's scale (0, 1], got {}", f.danger.0),
+        )?;
+        ensure(
+            f.radius.0 > 0.0 && f.radius.0 <= half,
+            &p.key("radius"),
+            || {
+                format!(
+                    "must be in (0, {half}] (half the arena's smaller side), got {}",
+                    f.radius.0
+                )
+            },
+        )?;
+        for (field, v) in [
+            ("growth", f.growth.0),
+            ("growth_noise", f.growth_noise.0),
+            ("arrival_rate", f.arrival_rate.0),
+        ] {
+            ensure((0.0..=1.0).contains(&v), &p.key(field), || {
+                format!("must be in [0, 1] per tick, got {v}")
+            })?;
+        }
+        let Span2(lo, hi) = f.initial_intensity;
+        ensure(
+            lo > suppression.out_below && hi <= 1.0,
+            &p.key("initial_intensity"),
+            || {
+                format!(
+                    "must lie in ({}, 1] (above suppression.out_below), got [{lo}, {hi}]",
+                    suppression.out_below
+                )
+            },
+        )?;
+        out.push(FireType {
+            name: f.name.clone(),
+            danger: f.danger.0,
+            radius: f.radius.0,
+            growth: f.growth.0,
+            growth_noise: f.growth_noise.0,
+            arrival_rate: f.arrival_rate.0,
+            initial_intensity: (lo, hi),
+        });
+    }
+    Ok(out)
+}
+
+fn per_fire_type(
+    table: &BTreeMap<String, Real>,
+    names: &[&str],
+    path: &FieldPath,
+) -> Result<Vec<f64>, Invalid> {
+    for (k, v) in table {
+        ensure(names.contains(&k.as_str()), &path.key(k), || {
+            format!("unknown fire type `{k}` (known: {})", names.join(", "))
+        })?;
+        ensure((0.0..=1.0).contains(&v.0), &path.key(k), || {
+            format!("a probability must be in [0, 1], got {}", v.0)
+        })?;
+    }
+    names
+        .iter()
+        .map(|n| {
+            table
+                .get(*n)
+                .map(|v| v.0)
+                .ok_or_else(|| Invalid::new(path.clone(), format!("no value for fire type `{n}`")))
+        })
+        .collect()
+}
+
+fn check_fleet(
+    raw: &RawScenario,
+    arena: Arena,
+    fire_names: &[&str],
+    overrides: Overrides,
+) -> Result<Fleet, Invalid> {
+    let base = FieldPath::root().key("robots");
+    let fleet = &raw.robots;
+    let (min, max) = (fleet.spawn.min.0, fleet.spawn.max.0);
+    let sp = base.key("spawn");
+    ensure(arena.contains(min), &sp.key("min"), || {
+        format!("spawn corner ({}, {}) lies outside the arena", min.x, min.y)
+    })?;
+    ensure(arena.contains(max), &sp.key("max"), || {
+        format!("spawn corner ({}, {}) lies outside the arena", max.x, max.y)
+    })?;
+    ensure(min.x <= max.x && min.y <= max.y, &sp, || {
+        "spawn.min must not exceed spawn.max".to_owned()
+    })?;
+
+    let tp = base.key("types");
+    ensure(!fleet.types.is_empty(), &tp, || {
+        "at least one robot type is needed".to_owned()
+    })?;
+    let by_count = fleet.types.iter().all(|t| t.count.is_some());
+    let half = arena.width.min(arena.height) / 2.0;
+    let mut weights = Vec::with_capacity(fleet.types.len());
+    let mut types: Vec<RobotType> = Vec::with_capacity(fleet.types.len());
+    for (i, t) in fleet.types.iter().enumerate() {
+        let p = tp.at(i);
+        ensure(valid_name(&t.name), &p.key("name"), || {
+            format!(
+                "{:?} is not a usable name: letters, digits, '-', '_' or '.'",
+                t.name
+            )
+        })?;
+        ensure(
+            !types.iter().any(|o| o.name == t.name),
+            &p.key("name"),
+            || format!("robot type `{}` is declared twice", t.name),
+        )?;
+        let weight = match (t.share, t.count) {
+            (Some(_), Some(_)) => {
+                return Err(Invalid::new(
+                    p.key("share"),
+                    "give `share` or `count`, not both",
+                ));
+            }
+            (None, None) => {
+                return Err(Invalid::new(p, "give `share` (a weight) or `count`"));
+            }
+            (Some(s), None) => {
+                ensure(!by_count && s.0 > 0.0, &p.key("share"), || {
+                    format!("must be positive, got {}", s.0)
+                })?;
+                s.0
+            }
+            (None, Some(c)) => {
+                ensure(by_count, &p.key("count"), || {
+                    "all robot types must use `count`, or all `share`".to_owned()
+                })?;
+                f64::from(c)
+            }
+        };
+        weights.push(weight);
+        ensure(
+            t.radius.0 > 0.0 && t.radius.0 < half,
+            &p.key("radius"),
+            || {
+                format!(
+                    "must be in (0, {half}) (half the arena's smaller side), got {}",
+                    t.radius.0
+                )
+            },
+        )?;
+        for (field, v) in [
+            ("speed", t.speed.0),
+            ("sensor_range", t.sensor_range.0),
+            ("suppression_range", t.suppression_range.0),
+            ("drain_per_metre", t.drain_per_metre.0),
+            ("drain_per_suppression", t.drain_per_suppression.0),
+        ] {
+            ensure(v >= 0.0, &p.key(field), || {
+                format!("must not be negative, got {v}")
+            })?;
+        }
+        ensure(t.battery.0 > 0.0, &p.key("battery"), || {
+            format!("capacity must be positive, got {}", t.battery.0)
+        })?;
+        let quality = per_fire_type(&t.quality, fire_names, &p.key("quality"))?;
+        let prior = per_fire_type(&t.prior, fire_names, &p.key("prior"))?;
+        types.push(RobotType {
+            name: t.name.clone(),
+            count: 0,
+            radius: t.radius.0,
+            speed: t.speed.0,
+            sensor_range: t.sensor_range.0,
+            suppression_range: t.suppression_range.0,
+            battery: t.battery.0,
+            drain_per_metre: t.drain_per_metre.0,
+            drain_per_suppression: t.drain_per_suppression.0,
+            quality,
+            prior,
+        });
+    }
+    if by_count && !overrides.robots {
+        let sum: u64 = fleet
+            .types
+            .iter()
+            .filter_map(|t| t.count)
+            .map(u64::from)
+            .sum();
+        ensure(sum == u64::from(fleet.count), &base.key("count"), || {
+            format!(
+                "is {} but the robot types' counts add up to {sum}",
+                fleet.count
+            )
+        })?;
+    }
+    ensure(
+        fleet.count == 0 || weights.iter().sum::<f64>() > 0.0,
+        &tp,
+        || "the robot types' counts are all zero".to_owned(),
+    )?;
+    for (t, n) in types.iter_mut().zip(apportion(&weights, fleet.count)) {
+        t.count = n;
+    }
+    Ok(Fleet {
+        count: fleet.count,
+        spawn: Region { min, max },
+        types,
+    })
+}
+
+/// Splits `total` in proportion to `weights` by largest remainder (ties to the earlier type);
+/// exact when the weights are counts that already add up to `total`.
+fn apportion(weights: &[f64], total: u32) -> Vec<u32> {
+    let sum: f64 = weights.iter().sum();
+    if sum <= 0.0 || sum.is_nan() {
+        return vec![0; weights.len()];
+    }
+    let quotas: Vec<f64> = weights.iter().map(|w| w * f64::from(total) / sum).collect();
+    let mut counts: Vec<u32> = quotas.iter().map(|q| q.floor() as u32).collect();
+    let assigned: u32 = counts.iter().sum();
+    let mut order: Vec<usize> = (0..weights.len()).collect();
+    order.sort_by(|&i, &j| {
+        let (fi, fj) = (quotas[i] - quotas[i].floor(), quotas[j] - quotas[j].floor());
+        fj.total_cmp(&fi).then(i.cmp(&j))
+    });
+    for &i in order
+        .iter()
+        .cycle()
+        .take(total.saturating_sub(assigned) as usize)
+    {
+        counts[i] += 1;
+    }
+    counts
+}
