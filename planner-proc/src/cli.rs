@@ -1,0 +1,207 @@
+//! The `planner-proc` command line: `solve` (offline instances) and `bench`. The process mode
+//! (`run`, on the bus) is a later subcommand of the same [`Command`] enum.
+
+use crate::instance::{self, Format};
+use crate::solver::{self, Algorithm, Solution, SolveOptions};
+use anyhow::Context;
+use clap::{Parser, Subcommand, ValueEnum};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// The planner: allocation of robots to goals (FIPS PSO, greedy, exact).
+#[derive(Debug, Parser)]
+#[command(name = "planner-proc", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Solve one instance file and print the answer.
+    Solve(SolveArgs),
+    /// Run the benchmark: print the table and write it as JSON.
+    Bench(BenchArgs),
+}
+
+/// Solver choice on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum AlgorithmArg {
+    /// Fully informed PSO with repair and local search.
+    Fips,
+    /// Budget-aware maximum marginal return.
+    Greedy,
+    /// Branch and bound (small instances only).
+    Exact,
+}
+
+impl From<AlgorithmArg> for Algorithm {
+    fn from(a: AlgorithmArg) -> Self {
+        match a {
+            AlgorithmArg::Fips => Self::Fips,
+            AlgorithmArg::Greedy => Self::Greedy,
+            AlgorithmArg::Exact => Self::Exact,
+        }
+    }
+}
+
+/// Instance format on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FormatArg {
+    /// Detect from the content.
+    Auto,
+    /// JSON instance.
+    Json,
+    /// WTA text.
+    Wta,
+}
+
+/// Arguments of `solve`.
+#[derive(Debug, clap::Args)]
+pub struct SolveArgs {
+    /// Instance file (JSON or WTA text).
+    #[arg(long)]
+    pub instance: PathBuf,
+    /// Solver.
+    #[arg(long, value_enum, default_value_t = AlgorithmArg::Fips)]
+    pub algorithm: AlgorithmArg,
+    /// RNG seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Time limit of the search in milliseconds.
+    #[arg(long, default_value_t = 1000)]
+    pub time_limit_ms: u64,
+    /// Maximum PSO iterations.
+    #[arg(long, default_value_t = u64::MAX)]
+    pub max_iterations: u64,
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Instance format.
+    #[arg(long, value_enum, default_value_t = FormatArg::Auto)]
+    pub format: FormatArg,
+}
+
+/// Arguments of `bench`.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Small time limits and a subset of the instances (for CI).
+    #[arg(long)]
+    pub quick: bool,
+    /// Where to write the JSON report.
+    #[arg(long, default_value = "planner-bench.json")]
+    pub json: PathBuf,
+    /// Directory of the WTA instances.
+    #[arg(long, default_value = "../shared/bench/wta")]
+    pub wta_dir: PathBuf,
+}
+
+/// Parses the process arguments and runs; errors go to stderr with a non-zero exit.
+pub fn main() -> ExitCode {
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .try_init();
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Runs a parsed command.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Solve(args) => solve_cmd(&args),
+        Command::Bench(args) => crate::bench::run(&crate::bench::BenchConfig {
+            quick: args.quick,
+            json: args.json,
+            wta_dir: args.wta_dir,
+        }),
+    }
+}
+
+fn solve_cmd(args: &SolveArgs) -> anyhow::Result<()> {
+    let format = match args.format {
+        FormatArg::Auto => Format::Auto,
+        FormatArg::Json => Format::Json,
+        FormatArg::Wta => Format::Wta,
+    };
+    let problem = instance::load(&args.instance, format)
+        .with_context(|| format!("instance {}", args.instance.display()))?;
+    let opts = SolveOptions {
+        algorithm: args.algorithm.into(),
+        seed: args.seed,
+        time_limit: Some(Duration::from_millis(args.time_limit_ms)),
+        max_iterations: args.max_iterations,
+        ..SolveOptions::default()
+    };
+    let solution = solver::solve(&problem, &opts)
+        .with_context(|| format!("solving {}", args.instance.display()))?;
+    let text = if args.json {
+        serde_json::to_string(&solution_json(&solution))? + "\n"
+    } else {
+        summary(&problem, &solution)
+    };
+    // One write, so that a failure leaves nothing half-printed.
+    std::io::stdout()
+        .lock()
+        .write_all(text.as_bytes())
+        .context("writing the result")?;
+    Ok(())
+}
+
+/// The `--json` object of `solve`.
+pub fn solution_json(s: &Solution) -> serde_json::Value {
+    serde_json::json!({
+        "algorithm": s.algorithm,
+        "objective": s.objective,
+        "residual": s.residual,
+        "upper_bound": s.upper_bound,
+        "assignment": s.assignment,
+        "cost": s.cost,
+        "feasible": s.feasible,
+        "elapsed_ms": s.elapsed.as_secs_f64() * 1e3,
+        "iterations": s.iterations,
+    })
+}
+
+fn summary(problem: &crate::model::Problem, s: &Solution) -> String {
+    let assigned = s.assignment.iter().filter(|a| a.is_some()).count();
+    let gap = if s.upper_bound > 0.0 {
+        100.0 * (s.upper_bound - s.objective) / s.upper_bound
+    } else {
+        0.0
+    };
+    let budget = problem
+        .budget()
+        .map_or("no budget".to_string(), |b| format!("budget {b}"));
+    format!(
+        "{alg}: W = {w:.6} (residual {r:.6} of {t:.6}), upper bound {ub:.6} (gap {gap:.4} %){proved}\n\
+         {assigned} of {n} robots assigned to {m} goals, cost {c:.6} ({budget}), {feas}\n\
+         {it} iterations in {ms:.1} ms\n",
+        alg = s.algorithm,
+        w = s.objective,
+        r = s.residual,
+        t = problem.total_weight(),
+        ub = s.upper_bound,
+        proved = if s.proved_optimal {
+            ", proved optimal"
+        } else {
+            ""
+        },
+        n = problem.robots(),
+        m = problem.goals(),
+        c = s.cost,
+        feas = if s.feasible { "feasible" } else { "INFEASIBLE" },
+        it = s.iterations,
+        ms = s.elapsed.as_secs_f64() * 1e3,
+    )
+}

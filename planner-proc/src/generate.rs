@@ -1,0 +1,138 @@
+//! Seeded random instances for tests and the benchmark.
+//!
+//! The "field" family follows MODEL.md: robots and threats on the unit square, the cost of a
+//! pair is the travel distance plus a fixed working cost, the normalised performance degree
+//! `x̄_ij = (d_worst - d_ij) / (d_worst - d_best)` (eq. 3 with the sign corrected) falls with
+//! the distance, `e_ij = p_i · (0.3 + 0.7 x̄_ij)` with a robot quality `p_i`, and goal values
+//! `w_j = P_k q_k` with `q_k` on the paper's Table I scale.
+
+use crate::model::{ModelError, ObjectiveKind, Problem, ProblemSpec};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Options of [`field`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FieldConfig {
+    /// Budget as a fraction of `Σ_i min_j c_ij` (the cost of sending every robot to its cheapest
+    /// goal); `None` = no budget.
+    pub budget_fraction: Option<f64>,
+    /// Same capacity for every goal; `None` = unlimited.
+    pub capacity: Option<u32>,
+    /// Probability that a pair is ineligible (wrong capability).
+    pub ineligible: f64,
+    /// Objective kind.
+    pub objective: ObjectiveKind,
+}
+
+impl Default for FieldConfig {
+    fn default() -> Self {
+        Self {
+            budget_fraction: None,
+            capacity: None,
+            ineligible: 0.0,
+            objective: ObjectiveKind::Saturating,
+        }
+    }
+}
+
+/// Table I's quantitative values of danger and damage.
+const TABLE_I: [f64; 9] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9];
+
+/// A random field instance with `n` robots and `m` goals.
+pub fn field(n: usize, m: usize, seed: u64, cfg: &FieldConfig) -> Result<Problem, ModelError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let robots: Vec<(f64, f64)> = (0..n).map(|_| (rng.random(), rng.random())).collect();
+    let goals: Vec<(f64, f64)> = (0..m).map(|_| (rng.random(), rng.random())).collect();
+    let quality: Vec<f64> = (0..n).map(|_| rng.random_range(0.4..0.95)).collect();
+    let freq: Vec<f64> = (0..m).map(|_| rng.random_range(0.2..1.0)).collect();
+    let fsum: f64 = freq.iter().sum::<f64>().max(1e-12);
+    let weights: Vec<f64> = freq
+        .iter()
+        .map(|f| {
+            let q = TABLE_I[rng.random_range(0..TABLE_I.len())];
+            // Scaled by m so that W is of order m, independent of the instance size.
+            m as f64 * f / fsum * q
+        })
+        .collect();
+    let dist = |r: (f64, f64), g: (f64, f64)| ((r.0 - g.0).powi(2) + (r.1 - g.1).powi(2)).sqrt();
+    let mut p = vec![vec![0.0; m]; n];
+    let mut cost = vec![vec![None; m]; n];
+    for j in 0..m {
+        let d: Vec<f64> = (0..n).map(|i| dist(robots[i], goals[j])).collect();
+        let best = d.iter().copied().fold(f64::INFINITY, f64::min);
+        let worst = d.iter().copied().fold(0.0, f64::max);
+        for i in 0..n {
+            let xbar = if worst > best {
+                (worst - d[i]) / (worst - best)
+            } else {
+                1.0
+            };
+            p[i][j] = quality[i] * (0.3 + 0.7 * xbar);
+            if !rng.random_bool(cfg.ineligible.clamp(0.0, 1.0)) {
+                cost[i][j] = Some(0.1 + d[i]);
+            }
+        }
+    }
+    let budget = cfg.budget_fraction.map(|f| {
+        f * cost
+            .iter()
+            .map(|row| row.iter().flatten().copied().fold(f64::INFINITY, f64::min))
+            .filter(|c| c.is_finite())
+            .sum::<f64>()
+    });
+    Problem::new(ProblemSpec {
+        objective: cfg.objective,
+        weights,
+        p,
+        cost: Some(cost),
+        budget,
+        capacity: cfg.capacity.map(|u| vec![Some(u); m]),
+        robot_ids: None,
+        goal_ids: None,
+    })
+}
+
+/// Robots identical per goal (`e_ij = e_j`), every pair costs 1, at most `robots_allowed`
+/// robots (a budget of that many unit costs), optional common capacity. Greedy is exact here:
+/// the marginal gains of goal j, `w_j e_j (1 - e_j)^(k-1)`, fall with k.
+pub fn goal_only(
+    n: usize,
+    m: usize,
+    seed: u64,
+    robots_allowed: Option<usize>,
+    capacity: Option<u32>,
+) -> Result<Problem, ModelError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let e: Vec<f64> = (0..m).map(|_| rng.random_range(0.05..0.9)).collect();
+    let weights: Vec<f64> = (0..m).map(|_| rng.random_range(0.1..1.0)).collect();
+    Problem::new(ProblemSpec {
+        objective: ObjectiveKind::Saturating,
+        weights,
+        p: vec![e; n],
+        cost: Some(vec![vec![Some(1.0); m]; n]),
+        budget: robots_allowed.map(|k| k as f64),
+        capacity: capacity.map(|u| vec![Some(u); m]),
+        robot_ids: None,
+        goal_ids: None,
+    })
+}
+
+/// The optimum of a [`goal_only`] problem, computed independently of every solver: the sum of
+/// the largest `K` marginal gains `w_j e_j (1-e_j)^(k-1)` (k up to the capacity), with `K` the
+/// number of robots allowed.
+pub fn goal_only_optimum(pb: &Problem) -> f64 {
+    let n = pb.robots();
+    let allowed = pb.budget().map_or(n, |b| (b.floor() as usize).min(n));
+    let mut marginals = Vec::new();
+    for j in 0..pb.goals() {
+        let (w, e) = (pb.weights()[j], if n > 0 { pb.e(0, j) } else { 0.0 });
+        let cap = (pb.capacity(j) as usize).min(n);
+        let mut surv = 1.0;
+        for _ in 0..cap {
+            marginals.push(w * surv * e);
+            surv *= 1.0 - e;
+        }
+    }
+    marginals.sort_by(|a, b| b.total_cmp(a));
+    marginals.iter().take(allowed).sum()
+}

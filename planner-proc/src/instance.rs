@@ -1,0 +1,569 @@
+//! Instance files: the JSON instance format of issue 3 and the WTA text format of
+//! `shared/bench/wta` (Andersen, Pavlikov & Toffolo 2022).
+//!
+//! JSON: `{"objective": "saturating"|"additive", "weights": [m], "p": [n][m],
+//! "cost": [n][m] (null = ineligible), "budget": number|null, "capacity": [m] (null = unlimited),
+//! "robot_ids": [n], "goal_ids": [m]}`; only `weights` and `p` are required. Unknown fields are
+//! rejected so that a misspelt `budget` is not silently ignored.
+//!
+//! WTA: header `m n mu`, then `n` target values, then `m·n` lines `i j p`. Weapon `i` with `mu`
+//! uses becomes robots `i*mu .. i*mu+mu-1`, each taking one goal; no cost, no budget.
+
+use crate::model::{ModelError, ObjectiveKind, Problem, ProblemSpec};
+use serde_json::Value;
+use std::path::Path;
+
+/// Instance file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Format {
+    /// Detect from the content: `{` starts JSON, a digit starts WTA.
+    #[default]
+    Auto,
+    /// The JSON instance format.
+    Json,
+    /// The WTA text format.
+    Wta,
+}
+
+/// Why an instance could not be read. Field paths look like `p[3][7]`.
+#[derive(Debug, thiserror::Error)]
+pub enum InstanceError {
+    /// The file could not be read.
+    #[error("cannot read: {0}")]
+    Io(#[from] std::io::Error),
+    /// Not valid JSON.
+    #[error(
+        "malformed JSON at line {line}, column {column}{}: {message}",
+        at_field(field)
+    )]
+    Json {
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// Field being read where the syntax broke, if known.
+        field: Option<String>,
+        /// serde_json's description.
+        message: String,
+    },
+    /// A JSON field has the wrong type or is unknown.
+    #[error("{field}: {reason}")]
+    Field {
+        /// Path of the field.
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The WTA text is malformed.
+    #[error("line {line}: {field}{}{reason}", if field.is_empty() { "" } else { ": " })]
+    Wta {
+        /// 1-based line.
+        line: usize,
+        /// Field path (`p[i][j]` with i the weapon), may be empty.
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The values are invalid for the model.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// Neither JSON nor WTA.
+    #[error(
+        "cannot detect the format: expected JSON (starting with '{{') or WTA text (starting with a number); use --format"
+    )]
+    UnknownFormat,
+}
+
+fn at_field(field: &Option<String>) -> String {
+    field
+        .as_ref()
+        .map(|f| format!(" (in {f})"))
+        .unwrap_or_default()
+}
+
+/// Reads an instance file.
+pub fn load(path: &Path, format: Format) -> Result<Problem, InstanceError> {
+    let text = std::fs::read_to_string(path)?;
+    parse(&text, format)
+}
+
+/// Parses instance text in the given (or detected) format.
+pub fn parse(text: &str, format: Format) -> Result<Problem, InstanceError> {
+    let format = match format {
+        Format::Auto => detect(text)?,
+        f => f,
+    };
+    match format {
+        Format::Json => parse_json(text),
+        Format::Wta => parse_wta(text),
+        Format::Auto => Err(InstanceError::UnknownFormat),
+    }
+}
+
+fn detect(text: &str) -> Result<Format, InstanceError> {
+    match text.trim_start().chars().next() {
+        Some('{') | Some('[') => Ok(Format::Json),
+        Some(c) if c.is_ascii_digit() => Ok(Format::Wta),
+        _ => Err(InstanceError::UnknownFormat),
+    }
+}
+
+fn field_err(field: impl Into<String>, reason: impl Into<String>) -> InstanceError {
+    InstanceError::Field {
+        field: field.into(),
+        reason: reason.into(),
+    }
+}
+
+fn describe(v: &Value) -> String {
+    match v {
+        Value::Null => "null".into(),
+        Value::Bool(b) => format!("boolean {b}"),
+        Value::Number(n) => format!("number {n}"),
+        Value::String(s) => format!("string {s:?}"),
+        Value::Array(_) => "an array".into(),
+        Value::Object(_) => "an object".into(),
+    }
+}
+
+fn number(v: &Value, field: &str) -> Result<f64, InstanceError> {
+    v.as_f64()
+        .ok_or_else(|| field_err(field, format!("expected a number, found {}", describe(v))))
+}
+
+fn array<'v>(v: &'v Value, field: &str) -> Result<&'v Vec<Value>, InstanceError> {
+    v.as_array()
+        .ok_or_else(|| field_err(field, format!("expected an array, found {}", describe(v))))
+}
+
+fn u32_of(v: &Value, field: &str) -> Result<u32, InstanceError> {
+    v.as_u64()
+        .and_then(|x| u32::try_from(x).ok())
+        .ok_or_else(|| {
+            field_err(
+                field,
+                format!(
+                    "expected an integer in 0..=4294967295, found {}",
+                    describe(v)
+                ),
+            )
+        })
+}
+
+const FIELDS: [&str; 8] = [
+    "objective",
+    "weights",
+    "p",
+    "cost",
+    "budget",
+    "capacity",
+    "robot_ids",
+    "goal_ids",
+];
+
+fn parse_json(text: &str) -> Result<Problem, InstanceError> {
+    let root: Value = serde_json::from_str(text).map_err(|e| {
+        let (line, column) = (e.line(), e.column());
+        let mut message = e.to_string();
+        // serde_json appends " at line L column C"; we report those separately.
+        if let Some(pos) = message.rfind(" at line ") {
+            message.truncate(pos);
+        }
+        let offset = byte_offset(text, line, column);
+        let rest = text.get(offset.saturating_sub(1)..).unwrap_or("");
+        let rest = rest.trim_start_matches([',', ':', ' ', '[']);
+        if rest.starts_with("NaN") || rest.starts_with("Infinity") || rest.starts_with("-Infinity")
+        {
+            message.push_str(" (NaN and Infinity are not JSON numbers)");
+        }
+        InstanceError::Json {
+            line,
+            column,
+            field: json_path_at(text, offset),
+            message,
+        }
+    })?;
+    let obj = root.as_object().ok_or_else(|| {
+        field_err(
+            "(root)",
+            format!("expected an object, found {}", describe(&root)),
+        )
+    })?;
+    for key in obj.keys() {
+        if !FIELDS.contains(&key.as_str()) {
+            return Err(field_err(
+                key.clone(),
+                format!("unknown field (expected one of {})", FIELDS.join(", ")),
+            ));
+        }
+    }
+    let objective = match obj.get("objective") {
+        None | Some(Value::Null) => ObjectiveKind::Saturating,
+        Some(Value::String(s)) if s == "saturating" => ObjectiveKind::Saturating,
+        Some(Value::String(s)) if s == "additive" => ObjectiveKind::Additive,
+        Some(v) => {
+            return Err(field_err(
+                "objective",
+                format!(
+                    "expected \"saturating\" or \"additive\", found {}",
+                    describe(v)
+                ),
+            ));
+        }
+    };
+    let weights = array(
+        obj.get("weights")
+            .ok_or_else(|| field_err("weights", "missing (one value per goal)"))?,
+        "weights",
+    )?
+    .iter()
+    .enumerate()
+    .map(|(j, v)| number(v, &format!("weights[{j}]")))
+    .collect::<Result<Vec<_>, _>>()?;
+    let p_rows = array(
+        obj.get("p")
+            .ok_or_else(|| field_err("p", "missing (one row per robot)"))?,
+        "p",
+    )?;
+    let mut p = Vec::with_capacity(p_rows.len());
+    for (i, row) in p_rows.iter().enumerate() {
+        let row = array(row, &format!("p[{i}]"))?;
+        p.push(
+            row.iter()
+                .enumerate()
+                .map(|(j, v)| number(v, &format!("p[{i}][{j}]")))
+                .collect::<Result<Vec<_>, _>>()?,
+        );
+    }
+    let cost = match obj.get("cost") {
+        None | Some(Value::Null) => None,
+        Some(v) => {
+            let rows = array(v, "cost")?;
+            let mut cost = Vec::with_capacity(rows.len());
+            for (i, row) in rows.iter().enumerate() {
+                let row = array(row, &format!("cost[{i}]"))?;
+                cost.push(
+                    row.iter()
+                        .enumerate()
+                        .map(|(j, v)| match v {
+                            Value::Null => Ok(None),
+                            v => number(v, &format!("cost[{i}][{j}]")).map(Some),
+                        })
+                        .collect::<Result<Vec<_>, _>>()?,
+                );
+            }
+            Some(cost)
+        }
+    };
+    let budget = match obj.get("budget") {
+        None | Some(Value::Null) => None,
+        Some(v) => Some(number(v, "budget")?),
+    };
+    let capacity = match obj.get("capacity") {
+        None | Some(Value::Null) => None,
+        Some(v) => Some(
+            array(v, "capacity")?
+                .iter()
+                .enumerate()
+                .map(|(j, v)| match v {
+                    Value::Null => Ok(None),
+                    v => u32_of(v, &format!("capacity[{j}]")).map(Some),
+                })
+                .collect::<Result<Vec<_>, _>>()?,
+        ),
+    };
+    let ids = |key: &str| -> Result<Option<Vec<u32>>, InstanceError> {
+        match obj.get(key) {
+            None | Some(Value::Null) => Ok(None),
+            Some(v) => array(v, key)?
+                .iter()
+                .enumerate()
+                .map(|(k, v)| u32_of(v, &format!("{key}[{k}]")))
+                .collect::<Result<Vec<_>, _>>()
+                .map(Some),
+        }
+    };
+    let robot_ids = ids("robot_ids")?;
+    let goal_ids = ids("goal_ids")?;
+    Ok(Problem::new(ProblemSpec {
+        objective,
+        weights,
+        p,
+        cost,
+        budget,
+        capacity,
+        robot_ids,
+        goal_ids,
+    })?)
+}
+
+/// Byte offset of a 1-based (line, column) position as serde_json reports it.
+fn byte_offset(text: &str, line: usize, column: usize) -> usize {
+    let mut offset = 0;
+    for (k, l) in text.split_inclusive('\n').enumerate() {
+        if k + 1 == line {
+            return (offset + column).min(text.len());
+        }
+        offset += l.len();
+    }
+    text.len()
+}
+
+enum Frame {
+    Object {
+        key: Option<String>,
+        expect_key: bool,
+    },
+    Array {
+        index: usize,
+    },
+}
+
+/// Best-effort path (`p[3][7]`) of the value being read at byte `offset`, found by scanning the
+/// prefix; used only to make syntax errors point at a field.
+fn json_path_at(text: &str, offset: usize) -> Option<String> {
+    let bytes = text.as_bytes();
+    let end = offset.min(bytes.len());
+    let mut stack: Vec<Frame> = Vec::new();
+    let mut k = 0;
+    while k < end {
+        match bytes[k] {
+            b'{' => stack.push(Frame::Object {
+                key: None,
+                expect_key: true,
+            }),
+            b'[' => stack.push(Frame::Array { index: 0 }),
+            b'}' | b']' => {
+                stack.pop();
+            }
+            b',' => match stack.last_mut() {
+                Some(Frame::Array { index }) => *index += 1,
+                Some(Frame::Object { expect_key, .. }) => *expect_key = true,
+                None => {}
+            },
+            b'"' => {
+                let start = k + 1;
+                k += 1;
+                while k < bytes.len() && bytes[k] != b'"' {
+                    if bytes[k] == b'\\' {
+                        k += 1;
+                    }
+                    k += 1;
+                }
+                if let Some(Frame::Object { key, expect_key }) = stack.last_mut()
+                    && *expect_key
+                {
+                    *key = text.get(start..k.min(bytes.len())).map(str::to_string);
+                    *expect_key = false;
+                }
+            }
+            _ => {}
+        }
+        k += 1;
+    }
+    let mut path = String::new();
+    for frame in &stack {
+        match frame {
+            Frame::Object { key: Some(key), .. } => {
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(key);
+            }
+            Frame::Object { key: None, .. } => {}
+            Frame::Array { index } => path.push_str(&format!("[{index}]")),
+        }
+    }
+    (!path.is_empty()).then_some(path)
+}
+
+fn parse_wta(text: &str) -> Result<Problem, InstanceError> {
+    let wta = |line: usize, field: String, reason: String| InstanceError::Wta {
+        line,
+        field,
+        reason,
+    };
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(k, l)| (k + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty());
+    let (hline, header) = lines.next().ok_or_else(|| {
+        wta(
+            1,
+            String::new(),
+            "empty file (expected header `m n mu`)".into(),
+        )
+    })?;
+    let h: Vec<&str> = header.split_whitespace().collect();
+    if h.len() != 3 {
+        return Err(wta(
+            hline,
+            "header".into(),
+            format!("expected `m n mu` (3 integers), found {header:?}"),
+        ));
+    }
+    let int = |s: &str, name: &str| -> Result<usize, InstanceError> {
+        s.parse::<usize>().map_err(|_| {
+            wta(
+                hline,
+                name.into(),
+                format!("expected a non-negative integer, found {s:?}"),
+            )
+        })
+    };
+    let weapons = int(h[0], "m")?;
+    let targets = int(h[1], "n")?;
+    let mu = int(h[2], "mu")?;
+    if mu == 0 {
+        return Err(wta(
+            hline,
+            "mu".into(),
+            "uses per weapon must be >= 1".into(),
+        ));
+    }
+    let robots = weapons
+        .checked_mul(mu)
+        .filter(|&r| r <= 1 << 24)
+        .ok_or_else(|| {
+            wta(
+                hline,
+                "m".into(),
+                "too many robots (m * mu > 16777216)".into(),
+            )
+        })?;
+    if weapons.saturating_mul(targets) > 1 << 26 {
+        return Err(wta(
+            hline,
+            "n".into(),
+            "too many pairs (m * n > 67108864)".into(),
+        ));
+    }
+    let mut weights = Vec::with_capacity(targets);
+    for j in 0..targets {
+        let (line, l) = lines.next().ok_or_else(|| {
+            wta(
+                hline,
+                format!("V[{j}]"),
+                format!("file ends after {j} of {targets} target values"),
+            )
+        })?;
+        let v: f64 = l.parse().map_err(|_| {
+            wta(
+                line,
+                format!("V[{j}]"),
+                format!("expected a number, found {l:?}"),
+            )
+        })?;
+        if !v.is_finite() || v < 0.0 {
+            return Err(wta(
+                line,
+                format!("V[{j}]"),
+                format!("target value {v} is not a finite number >= 0"),
+            ));
+        }
+        weights.push(v);
+    }
+    let mut p = vec![vec![f64::NAN; targets]; weapons];
+    let mut seen = 0usize;
+    for (line, l) in lines {
+        let t: Vec<&str> = l.split_whitespace().collect();
+        if t.len() != 3 {
+            return Err(wta(
+                line,
+                String::new(),
+                format!("expected `i j p`, found {l:?}"),
+            ));
+        }
+        let i: usize = t[0].parse().ok().filter(|&i| i < weapons).ok_or_else(|| {
+            wta(
+                line,
+                "i".into(),
+                format!("weapon index {:?} not in 0..{weapons}", t[0]),
+            )
+        })?;
+        let j: usize = t[1].parse().ok().filter(|&j| j < targets).ok_or_else(|| {
+            wta(
+                line,
+                "j".into(),
+                format!("target index {:?} not in 0..{targets}", t[1]),
+            )
+        })?;
+        let field = format!("p[{i}][{j}]");
+        let v: f64 = t[2].parse().map_err(|_| {
+            wta(
+                line,
+                field.clone(),
+                format!("expected a number, found {:?}", t[2]),
+            )
+        })?;
+        if !(0.0..=1.0).contains(&v) {
+            return Err(wta(line, field, format!("probability {v} outside [0, 1]")));
+        }
+        if !p[i][j].is_nan() {
+            return Err(wta(line, field, "pair given twice".into()));
+        }
+        p[i][j] = v;
+        seen += 1;
+    }
+    if seen != weapons * targets {
+        for (i, row) in p.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                if v.is_nan() {
+                    return Err(wta(
+                        text.lines().count(),
+                        format!("p[{i}][{j}]"),
+                        format!("missing ({seen} of {} pairs given)", weapons * targets),
+                    ));
+                }
+            }
+        }
+    }
+    let mut rows = Vec::with_capacity(robots);
+    for row in p {
+        for _ in 0..mu {
+            rows.push(row.clone());
+        }
+    }
+    Ok(Problem::new(ProblemSpec {
+        objective: ObjectiveKind::Saturating,
+        weights,
+        p: rows,
+        ..ProblemSpec::default()
+    })?)
+}
+
+/// The problem in the JSON instance format (round-trips through [`parse`]).
+pub fn to_json(problem: &Problem) -> Value {
+    let n = problem.robots();
+    let m = problem.goals();
+    let p: Vec<Vec<f64>> = (0..n)
+        .map(|i| (0..m).map(|j| problem.e(i, j)).collect())
+        .collect();
+    let cost: Vec<Vec<Option<f64>>> = (0..n)
+        .map(|i| {
+            (0..m)
+                .map(|j| {
+                    let c = problem.cost(i, j);
+                    c.is_finite().then_some(c)
+                })
+                .collect()
+        })
+        .collect();
+    let capacity: Vec<Option<u32>> = (0..m)
+        .map(|j| {
+            let u = problem.capacity(j);
+            (u != crate::model::UNLIMITED).then_some(u)
+        })
+        .collect();
+    serde_json::json!({
+        "objective": problem.objective_kind(),
+        "weights": problem.weights(),
+        "p": p,
+        "cost": cost,
+        "budget": problem.budget(),
+        "capacity": capacity,
+        "robot_ids": problem.robot_ids(),
+        "goal_ids": problem.goal_ids(),
+    })
+}

@@ -1,0 +1,341 @@
+//! Upper bounds on `W` over feasible assignments.
+//!
+//! - Closed forms: `Σw`; per goal, every eligible robot at once (the `u_j` best when capacity
+//!   binds); and the union bound `W(a) <= Σ_i w_{a_i} e_{i a_i}`, maximised exactly under the
+//!   budget as the LP of a multiple-choice knapsack.
+//! - The concave relaxation, solved by Frank-Wolfe: `F(x) = Σ_j min(cap_j, f_j(x))` with
+//!   `f_j = w_j (1 - exp(Σ_i x_ij ln(1 - e_ij)))` (saturating) or `w_j min(1, Σ_i e_ij x_ij)`
+//!   (additive) over `x >= 0`, `Σ_j x_ij <= 1`, `Σ c_ij x_ij <= C_des`. `F` is concave and equals
+//!   `W` at every feasible 0/1 point, so for any `x` and supergradient `g`,
+//!   `F(x) + max_{y in P} g·(y - x)` bounds `W*` (the Frank-Wolfe dual gap). Capacities enter only
+//!   through `cap_j`, so the relaxation stays a valid, if looser, bound with them.
+
+use crate::model::{ObjectiveKind, Problem};
+use std::time::Instant;
+
+/// An upper bound and how it was obtained.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bound {
+    /// The bound on `W`.
+    pub value: f64,
+    /// Frank-Wolfe iterations run.
+    pub iterations: u32,
+}
+
+/// Probabilities are clamped below 1 so that logs stay finite; the bound adds the slack this
+/// can hide.
+const E_MAX: f64 = 1.0 - 1e-9;
+
+/// Per-goal cap: the goal's value with every useful robot on it (the best `u_j` under capacity).
+fn goal_caps(pb: &Problem) -> Vec<f64> {
+    let (n, m) = (pb.robots(), pb.goals());
+    let mut col = Vec::with_capacity(n);
+    (0..m)
+        .map(|j| {
+            col.clear();
+            col.extend((0..n).filter(|&i| pb.eligible(i, j)).map(|i| pb.e(i, j)));
+            let u = (pb.capacity(j) as usize).min(col.len());
+            if u < col.len() {
+                col.sort_unstable_by(|a, b| b.total_cmp(a));
+                col.truncate(u);
+            }
+            let w = pb.weights()[j];
+            match pb.objective_kind() {
+                ObjectiveKind::Saturating => {
+                    w * (1.0 - col.iter().map(|e| 1.0 - e).product::<f64>())
+                }
+                ObjectiveKind::Additive => w * col.iter().sum::<f64>().min(1.0),
+            }
+        })
+        .collect()
+}
+
+/// One extreme point of the relaxed polytope: `(robot, goal, weight)` entries.
+type Sparse = Vec<(usize, usize, f64)>;
+
+/// Linear maximisation over `P`: `max Σ g_ij y_ij`. Without a budget each robot takes its best
+/// positive gradient; with one it is the LP of a multiple-choice knapsack, solved exactly by
+/// the greedy over each robot's upper convex hull of (cost, gain) points.
+struct Oracle {
+    /// Per robot: candidates sorted by cost (ties by goal).
+    by_cost: Vec<Vec<u32>>,
+    hull: Vec<(f64, f64, u32)>,
+    steps: Vec<Step>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Step {
+    robot: usize,
+    from: Option<u32>,
+    to: u32,
+    dc: f64,
+    dg: f64,
+    /// Position along the robot's hull (ties keep hull order).
+    rank: u32,
+}
+
+impl Oracle {
+    fn new(pb: &Problem) -> Self {
+        let by_cost = (0..pb.robots())
+            .map(|i| {
+                let mut c: Vec<u32> = pb.candidates(i).to_vec();
+                c.sort_by(|&a, &b| {
+                    pb.cost(i, a as usize)
+                        .total_cmp(&pb.cost(i, b as usize))
+                        .then(a.cmp(&b))
+                });
+                c
+            })
+            .collect();
+        Self {
+            by_cost,
+            hull: Vec::new(),
+            steps: Vec::new(),
+        }
+    }
+
+    /// Returns (value, extreme point).
+    fn maximise(&mut self, pb: &Problem, g: &[f64], out: &mut Sparse) -> f64 {
+        out.clear();
+        let m = pb.goals();
+        let Some(budget) = pb.budget() else {
+            let mut total = 0.0;
+            for i in 0..pb.robots() {
+                let row = &g[i * m..(i + 1) * m];
+                let mut best: Option<(usize, f64)> = None;
+                for &j in pb.candidates(i) {
+                    let v = row[j as usize];
+                    if v > 0.0 && best.is_none_or(|(_, b)| v > b) {
+                        best = Some((j as usize, v));
+                    }
+                }
+                if let Some((j, v)) = best {
+                    total += v;
+                    out.push((i, j, 1.0));
+                }
+            }
+            return total;
+        };
+        self.steps.clear();
+        for i in 0..pb.robots() {
+            let row = &g[i * m..(i + 1) * m];
+            self.hull.clear();
+            // Upper concave hull from the idle point (0, 0).
+            for &j in &self.by_cost[i] {
+                let gain = row[j as usize];
+                let cost = pb.cost(i, j as usize);
+                let last_g = self.hull.last().map_or(0.0, |h| h.1);
+                if gain <= last_g {
+                    continue;
+                }
+                while let Some(&(c1, g1, _)) = self.hull.last() {
+                    let (c0, g0) = if self.hull.len() >= 2 {
+                        let h = self.hull[self.hull.len() - 2];
+                        (h.0, h.1)
+                    } else {
+                        (0.0, 0.0)
+                    };
+                    // Drop the last vertex if it lies on or below the chord to the new point
+                    // (or shares its cost with a better one).
+                    let below = (g1 - g0) * (cost - c0) <= (gain - g0) * (c1 - c0);
+                    if below || c1 >= cost {
+                        self.hull.pop();
+                    } else {
+                        break;
+                    }
+                }
+                self.hull.push((cost, gain, j));
+            }
+            let mut prev: (f64, f64, Option<u32>) = (0.0, 0.0, None);
+            for (rank, &(c, gv, j)) in self.hull.iter().enumerate() {
+                self.steps.push(Step {
+                    robot: i,
+                    from: prev.2,
+                    to: j,
+                    dc: c - prev.0,
+                    dg: gv - prev.1,
+                    rank: rank as u32,
+                });
+                prev = (c, gv, Some(j));
+            }
+        }
+        // Efficiency order; zero-cost steps first. Within a robot efficiencies fall along the
+        // hull, so the greedy takes a prefix of each robot's steps.
+        self.steps.sort_by(|a, b| {
+            let ea = if a.dc <= 0.0 {
+                f64::INFINITY
+            } else {
+                a.dg / a.dc
+            };
+            let eb = if b.dc <= 0.0 {
+                f64::INFINITY
+            } else {
+                b.dg / b.dc
+            };
+            eb.total_cmp(&ea)
+                .then(a.robot.cmp(&b.robot))
+                .then(a.rank.cmp(&b.rank))
+        });
+        let mut left = budget;
+        let mut value = 0.0;
+        // Final (vertex, fraction toward the next vertex) per robot.
+        let mut at: Vec<(Option<u32>, Option<(u32, f64)>)> = vec![(None, None); pb.robots()];
+        for s in &self.steps {
+            if at[s.robot].0 != s.from || at[s.robot].1.is_some() {
+                continue;
+            }
+            if s.dc <= left {
+                left -= s.dc;
+                value += s.dg;
+                at[s.robot].0 = Some(s.to);
+            } else {
+                let theta = if s.dc > 0.0 { left / s.dc } else { 1.0 };
+                value += theta * s.dg;
+                at[s.robot].1 = Some((s.to, theta));
+                break;
+            }
+        }
+        for (i, (vertex, frac)) in at.iter().enumerate() {
+            let keep = 1.0 - frac.map_or(0.0, |f| f.1);
+            if let Some(j) = vertex {
+                out.push((i, *j as usize, keep));
+            }
+            if let Some((j, theta)) = frac {
+                out.push((i, *j as usize, *theta));
+            }
+        }
+        value
+    }
+}
+
+/// The best bound within `fw_iterations` Frank-Wolfe steps and the deadline (at least one step
+/// runs when `fw_iterations > 0`).
+pub fn upper_bound(pb: &Problem, fw_iterations: u32, deadline: Option<Instant>) -> Bound {
+    let (n, m) = (pb.robots(), pb.goals());
+    let total = pb.total_weight();
+    if n == 0 || m == 0 {
+        return Bound {
+            value: 0.0,
+            iterations: 0,
+        };
+    }
+    let caps = goal_caps(pb);
+    let mut best = total.min(caps.iter().sum());
+    let mut oracle = Oracle::new(pb);
+    let mut s: Sparse = Vec::new();
+    // Union bound: each robot's value alone.
+    let single: Vec<f64> = (0..n * m)
+        .map(|k| pb.weights()[k % m] * pb.e(k / m, k % m))
+        .collect();
+    best = best.min(oracle.maximise(pb, &single, &mut s));
+
+    let sat = pb.objective_kind() == ObjectiveKind::Saturating;
+    let clamped = (0..n * m).any(|k| pb.e(k / m, k % m) > E_MAX);
+    // Per-pair coefficient of the goal state: -ln(1-e) (saturating) or e (additive).
+    let coef: Vec<f64> = (0..n * m)
+        .map(|k| {
+            let e = pb.e(k / m, k % m);
+            if sat { -(1.0 - e.min(E_MAX)).ln() } else { e }
+        })
+        .collect();
+    let w = pb.weights();
+    // Goal value and its derivative with respect to the state A_j (sum of coef x).
+    let value_of = |j: usize, a: f64| -> f64 {
+        let f = if sat {
+            w[j] * (1.0 - (-a).exp())
+        } else {
+            w[j] * a.min(1.0)
+        };
+        f.min(caps[j])
+    };
+    let slope_of = |j: usize, a: f64| -> f64 {
+        let f = if sat {
+            w[j] * (1.0 - (-a).exp())
+        } else {
+            w[j] * a.min(1.0)
+        };
+        if f >= caps[j] {
+            0.0
+        } else if sat {
+            w[j] * (-a).exp()
+        } else if a < 1.0 {
+            w[j]
+        } else {
+            0.0
+        }
+    };
+    let mut x = vec![0.0f64; n * m];
+    let mut a = vec![0.0f64; m];
+    let mut a_s = vec![0.0f64; m];
+    let mut g = vec![0.0f64; n * m];
+    let mut iterations = 0;
+    let mut fw_best = f64::INFINITY;
+    while iterations < fw_iterations {
+        if iterations > 0 && deadline.is_some_and(|d| Instant::now() >= d) {
+            break;
+        }
+        iterations += 1;
+        let f: f64 = (0..m).map(|j| value_of(j, a[j])).sum();
+        let slopes: Vec<f64> = (0..m).map(|j| slope_of(j, a[j])).collect();
+        let mut gx = 0.0;
+        for i in 0..n {
+            for &j in pb.candidates(i) {
+                let k = i * m + j as usize;
+                g[k] = slopes[j as usize] * coef[k];
+                gx += g[k] * x[k];
+            }
+        }
+        let gs = oracle.maximise(pb, &g, &mut s);
+        fw_best = fw_best.min(f + (gs - gx).max(0.0));
+        // Exact line search on the concave segment x + t (s - x).
+        a_s.fill(0.0);
+        for &(i, j, v) in &s {
+            a_s[j] += v * coef[i * m + j];
+        }
+        let deriv = |t: f64| -> f64 {
+            (0..m)
+                .map(|j| slope_of(j, a[j] + t * (a_s[j] - a[j])) * (a_s[j] - a[j]))
+                .sum()
+        };
+        let t = if deriv(1.0) >= 0.0 {
+            1.0
+        } else {
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..40 {
+                let mid = 0.5 * (lo + hi);
+                if deriv(mid) > 0.0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            0.5 * (lo + hi)
+        };
+        if t <= 0.0 {
+            break;
+        }
+        for v in x.iter_mut() {
+            *v *= 1.0 - t;
+        }
+        for &(i, j, v) in &s {
+            x[i * m + j] += t * v;
+        }
+        for j in 0..m {
+            a[j] += t * (a_s[j] - a[j]);
+        }
+    }
+    if fw_best.is_finite() {
+        // Clamping e below 1 lowers f by at most n·1e-9 per unit of weight.
+        let slack = if clamped && sat {
+            total * n as f64 * 1e-9
+        } else {
+            0.0
+        };
+        best = best.min(fw_best + slack);
+    }
+    // Rounding of the sums: a relative 1e-12 keeps the bound safe.
+    Bound {
+        value: best * (1.0 + 1e-12) + 1e-12,
+        iterations,
+    }
+}
