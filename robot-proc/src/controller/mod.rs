@@ -57,8 +57,8 @@ pub struct ControllerConfig {
 impl Default for ControllerConfig {
     fn default() -> Self {
         Self {
-            cell_size: 0.5,
-            margin: 0.4,
+            cell_size: 1.0,
+            margin: 0.75,
             max_snap: 3.0,
             nav: NavConfig::default(),
             standoff_fraction: 0.7,

@@ -29,12 +29,15 @@ pub struct GridSpec {
 }
 
 impl GridSpec {
-    /// Defaults for a robot of the given radius: 0.5 m cells, 0.4 m margin, 3 m snapping.
+    /// Defaults for a robot of the given radius: 1 m cells, 0.75 m margin, 3 m snapping.
+    /// 1 m cells made A* 4–13× cheaper than 0.5 m cells on a 100 m arena with one wall
+    /// (`examples/nav_timing.rs`); use 0.5 m cells (margin ≥ 0.36 m) for passages narrower
+    /// than about 2 × (radius + 0.75 m).
     pub fn for_radius(robot_radius: f64) -> Self {
         Self {
             robot_radius,
-            cell_size: 0.5,
-            margin: 0.4,
+            cell_size: 1.0,
+            margin: 0.75,
             max_snap: 3.0,
         }
     }
@@ -304,7 +307,8 @@ impl OccupancyGrid {
     /// clear sight (within `max_snap`); a goal cut off from the start is reported as
     /// [`PlanError::Unreachable`] at once (connected components are precomputed). Cost: one
     /// A* over the grid (at worst every free cell, O(n log n)), plus O(path cells × walls) for
-    /// smoothing; about a millisecond on a 100 m arena with 0.5 m cells in release builds.
+    /// smoothing. Measured on a 100 m arena with one wall, release build: 5 µs in the open,
+    /// 0.2–0.5 ms around the wall with 1 m cells, 0.75–6 ms with 0.5 m cells.
     pub fn plan(&self, from: Point, to: Point) -> Result<Path, PlanError> {
         let from = self.check_point(from, "from")?;
         let to = self.check_point(to, "to")?;
@@ -348,8 +352,8 @@ impl OccupancyGrid {
 
     /// Length in metres of the smoothed path [`plan`](Self::plan) would return.
     ///
-    /// Cost: exactly one `plan` (an A* plus smoothing, ~1 ms worst case on a 100 m arena,
-    /// O(1) for goals in another component). For many robot–goal pairs, call it per pair once
+    /// Cost: exactly one `plan` (an A* plus smoothing, up to ~0.5 ms on a 100 m arena with
+    /// 1 m cells, O(1) for goals in another component). For many robot–goal pairs, call it per pair once
     /// per change, not per tick.
     pub fn path_length(&self, from: Point, to: Point) -> Result<f64, PlanError> {
         self.plan(from, to).map(|p| p.length)
@@ -506,6 +510,72 @@ impl OccupancyGrid {
         match self.component.get(cell as usize) {
             Some(&c) if c != NO_COMPONENT => Some(c),
             _ => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::nav::geometry::Segment;
+
+    /// The safety argument itself: every move A* may take, centre to centre, keeps at least the
+    /// robot radius from every wall, and diagonal moves never squeeze past a blocked cell.
+    #[test]
+    fn every_grid_move_keeps_the_radius_from_every_wall() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for cell_size in [0.5, 1.0] {
+            let spec = GridSpec {
+                cell_size,
+                margin: cell_size / std::f64::consts::SQRT_2,
+                ..GridSpec::for_radius(0.3)
+            };
+            for _ in 0..20 {
+                let obstacles = (0..rng.random_range(1..6))
+                    .map(|_| Segment {
+                        a: (rng.random_range(0.0..20.0), rng.random_range(0.0..20.0)),
+                        b: (rng.random_range(0.0..20.0), rng.random_range(0.0..20.0)),
+                    })
+                    .collect();
+                let grid = OccupancyGrid::new(
+                    Map {
+                        width: 20.0,
+                        height: 20.0,
+                        obstacles,
+                    },
+                    spec,
+                )
+                .unwrap();
+                let (cols, rows) = grid.dimensions();
+                for cell in 0..(cols * rows) as u32 {
+                    if !grid.free[cell as usize] {
+                        continue;
+                    }
+                    let from = grid.centre(cell);
+                    for (next, cost) in grid.successors(cell) {
+                        let to = grid.centre(next);
+                        let (dc, dr) = (
+                            next as i64 % cols as i64 - cell as i64 % cols as i64,
+                            next as i64 / cols as i64 - cell as i64 / cols as i64,
+                        );
+                        if dc != 0 && dr != 0 {
+                            assert_eq!(cost, grid.diagonal_cost);
+                            assert!(grid.free[(cell as i64 + dc) as usize]);
+                            assert!(grid.free[(cell as i64 + dr * cols as i64) as usize]);
+                        }
+                        for s in &grid.map.obstacles {
+                            let d = segment_distance(from, to, s.a, s.b);
+                            assert!(
+                                d >= 0.3 - 1e-9,
+                                "move {from:?}->{to:?} passes {d} m from {s:?}"
+                            );
+                        }
+                    }
+                }
+            }
         }
     }
 }

@@ -60,14 +60,16 @@ fn astar_goes_around_a_wall_with_a_short_smooth_path() {
     assert_eq!(path.waypoints.first(), Some(&(10.0, 20.0)));
     assert_eq!(path.waypoints.last(), Some(&(30.0, 20.0)));
     assert!(!path.start_snapped && !path.goal_snapped);
-    // Around an end of the wall: at least twice the distance to (20, 35 + clearance); smoothing
-    // should bring the path within a few percent of that, with only a handful of corners.
-    let clearance = grid.clearance();
-    let lower = 2.0 * (10.0f64.powi(2) + (15.0 + clearance).powi(2)).sqrt();
+    // Around an end of the wall: no shorter than bending exactly `clearance` off the wall's tip,
+    // and, once smoothed, no longer than bending at a cell centre next to that point (the grid
+    // can only turn at cell centres, at most about a cell farther out).
+    let (clearance, cell) = (grid.clearance(), grid.spec().cell_size);
+    let via = |offset: f64| 2.0 * (10.0f64.powi(2) + (15.0 + offset).powi(2)).sqrt();
+    let (lower, upper) = (via(clearance), via(clearance + cell));
     assert!(path.length >= lower - 1e-9, "{} < {lower}", path.length);
     assert!(
-        path.length <= lower * 1.04,
-        "{} is not smooth (bound {lower})",
+        path.length <= upper,
+        "{} is not smooth (bound {upper})",
         path.length
     );
     assert!(path.waypoints.len() <= 8, "{:?}", path.waypoints);
