@@ -98,6 +98,9 @@ pub struct BenchArgs {
     /// Directory of the WTA instances.
     #[arg(long, default_value = "../shared/bench/wta")]
     pub wta_dir: PathBuf,
+    /// Run only the families whose name contains this (e.g. `wta`, `small`, `memory`).
+    #[arg(long)]
+    pub only: Option<String>,
 }
 
 /// Parses the process arguments and runs; errors go to stderr with a non-zero exit.
@@ -124,6 +127,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             quick: args.quick,
             json: args.json,
             wta_dir: args.wta_dir,
+            only: args.only,
         }),
     }
 }

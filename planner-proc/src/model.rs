@@ -591,6 +591,32 @@ impl<'a> Evaluator<'a> {
         }
     }
 
+    /// Value goal `j` gains if robot `k` (on it) leaves and robot `i` (not on it) joins.
+    #[inline]
+    pub(crate) fn gain_after_leaving(&self, k: usize, j: usize, i: usize) -> f64 {
+        let pb = self.pb;
+        let (kk, ki) = (k * pb.m + j, i * pb.m + j);
+        match pb.objective {
+            ObjectiveKind::Saturating => {
+                let mut kills = self.kills[j] as i64;
+                let mut acc = self.acc[j];
+                if pb.e[kk] >= 1.0 {
+                    kills -= 1;
+                } else {
+                    acc -= pb.log_q[kk];
+                }
+                if kills > 0 {
+                    return 0.0;
+                }
+                acc.exp() * pb.we[ki]
+            }
+            ObjectiveKind::Additive => {
+                let without = (self.acc[j] - pb.e[kk]).clamp(0.0, 1.0);
+                pb.weights[j] * ((without + pb.e[ki]).min(1.0) - without)
+            }
+        }
+    }
+
     /// Change of `W` if robot `i` moves to `to` (`None` = idle). Feasibility is not checked.
     #[inline]
     pub fn delta_move(&self, i: usize, to: Option<usize>) -> f64 {

@@ -206,9 +206,17 @@ pub(crate) fn run(
         seeds.push(ev.raw_assignment().to_vec());
     }
 
+    // Random particles start with as many idle robots as the greedy answer has, so that the
+    // repair does not have to undo a full random assignment under a tight budget.
+    let idle_share = seeds[0].iter().filter(|&&a| a == IDLE).count() as f64 / n as f64;
     let mut particles = Vec::with_capacity(size);
     for p in 0..size {
         let mut x: Vec<f64> = (0..dim).map(|_| rng.random::<f64>()).collect();
+        for i in 0..n {
+            if rng.random_bool(idle_share) {
+                x[layout.offsets[i]] = 1.0 + 0.1 * rng.random::<f64>();
+            }
+        }
         if let Some(bias) = &warm.key_bias
             && p >= seeds.len()
         {

@@ -4,6 +4,7 @@
 //! goal), and iterated local search around them.
 
 use super::Clock;
+use super::greedy::Rank;
 use super::repair;
 use crate::model::Evaluator;
 use pathfinding::kuhn_munkres::{Weights, kuhn_munkres};
@@ -54,6 +55,9 @@ pub(crate) fn descend(ev: &mut Evaluator<'_>, clock: &Clock) -> bool {
                 improved = true;
             }
         }
+        if clock.expired() {
+            break;
+        }
         if improved {
             continue;
         }
@@ -76,12 +80,71 @@ pub(crate) fn descend(ev: &mut Evaluator<'_>, clock: &Clock) -> bool {
                 }
             }
         }
+        if !improved && pb.budget().is_some() {
+            improved = exchange_pass(ev, eps);
+        }
         if !improved || clock.expired() {
             break;
         }
     }
     ev.recompute();
     ev.value() > start_value + eps
+}
+
+/// Largest `assigned x idle x goals` for a full exchange pass; beyond it robots are sampled.
+const EXCHANGE_WORK: usize = 2_000_000;
+
+/// Budget exchange: an assigned robot leaves and an idle robot takes the best goal that the
+/// freed budget allows (a move pair that swaps cannot express when the goals differ). Applies
+/// the first improving exchange found; returns whether one was applied.
+fn exchange_pass(ev: &mut Evaluator<'_>, eps: f64) -> bool {
+    let pb = ev.problem();
+    let (assigned, idle): (Vec<usize>, Vec<usize>) =
+        (0..pb.robots()).partition(|&i| ev.goal_of(i).is_some());
+    if assigned.is_empty() || idle.is_empty() {
+        return false;
+    }
+    let avg = idle.iter().map(|&i| pb.candidates(i).len()).sum::<usize>() / idle.len();
+    let work = assigned.len() * idle.len() * avg.max(1);
+    let stride = work.div_ceil(EXCHANGE_WORK).max(1);
+    for (pos, &k) in assigned.iter().enumerate() {
+        if pos % stride != 0 {
+            continue;
+        }
+        let Some(a) = ev.goal_of(k) else { continue };
+        let loss = ev.loss_of_leaving(k, a);
+        let freed = pb.cost(k, a);
+        // Survival of goal a without k, for an idle robot that would replace k there.
+        let mut best: Option<(f64, usize, usize)> = None;
+        for &i in &idle {
+            let costs = pb.cost_row(i);
+            for &b in pb.candidates(i) {
+                let b = b as usize;
+                if !ev.budget_allows(costs[b] - freed) {
+                    continue;
+                }
+                let gain = if b == a {
+                    // Joining a after k left: (value of a without k) -> with i.
+                    ev.gain_after_leaving(k, a, i)
+                } else {
+                    if ev.count(b) >= pb.capacity(b) {
+                        continue;
+                    }
+                    ev.gain_of_joining(i, b)
+                };
+                let delta = gain - loss;
+                if delta > eps && best.is_none_or(|(d, _, _)| delta > d) {
+                    best = Some((delta, i, b));
+                }
+            }
+        }
+        if let Some((_, i, b)) = best {
+            ev.apply_move(k, None);
+            ev.apply_move(i, Some(b));
+            return true;
+        }
+    }
+    false
 }
 
 /// Dense integer weights for the Hungarian method.
@@ -261,25 +324,31 @@ impl Ils {
         ev.set_raw(&self.current);
         let eps = epsilon(ev);
         let use_assignment = pb.budget().is_none() && rng.random_bool(0.3);
+        let kind = rng.random_range(0..3u32);
         if use_assignment {
             let limit = rng.random_range(n.min(pb.goals()).min(8).max(1)..=n.min(pb.goals() + 8));
             let robots = distinct_goal_robots(ev, rng, limit);
             reassign_optimally(ev, &robots);
         } else {
-            // Random reassignment of a few robots; strength grows while the best stalls.
+            // Random reassignment (or, under a budget, dropping) of a few robots; the strength
+            // grows while the best stalls.
             let base = 2 + (self.since_best / 50) as usize;
             let k = rng.random_range(2..=base.min(n).max(2)).min(n);
+            let drop = pb.budget().is_some() && kind == 0;
             for _ in 0..k {
                 let i = rng.random_range(0..n);
                 let cands = pb.candidates(i);
-                let to = if cands.is_empty() || rng.random_bool(0.05) {
+                let to = if drop || cands.is_empty() || rng.random_bool(0.05) {
                     None
                 } else {
                     Some(cands[rng.random_range(0..cands.len())] as usize)
                 };
                 ev.apply_move(i, to);
             }
-            repair::repair(ev);
+            // Alternate the refill ranking so that the refill does not always rebuild the same
+            // greedy shape.
+            let rank = if kind == 1 { Rank::Gain } else { repair::refill_rank(ev) };
+            repair::repair_with(ev, rank);
         }
         descend(ev, clock);
         if pb.budget().is_none() && rng.random_bool(0.5) {
@@ -299,7 +368,10 @@ impl Ils {
         } else {
             self.since_best += 1;
         }
-        if value >= self.current_value - eps && ev.feasible() {
+        // Non-worsening moves are accepted; slightly worse ones now and then, so that the
+        // search can leave a basin (it returns to the best periodically).
+        let slack = if rng.random_bool(0.1) { 1e-3 * self.best_value.abs() } else { 0.0 };
+        if value >= self.current_value - eps - slack && ev.feasible() {
             self.current.copy_from_slice(ev.raw_assignment());
             self.current_value = value;
         }

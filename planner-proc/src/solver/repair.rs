@@ -36,8 +36,15 @@ pub(crate) fn refill_rank(ev: &Evaluator<'_>) -> Rank {
     }
 }
 
-/// Makes `ev` feasible and refills it. Returns the number of robots changed.
+/// Makes `ev` feasible and refills it with the problem's default ranking. Returns the number
+/// of robots changed.
 pub(crate) fn repair(ev: &mut Evaluator<'_>) -> u64 {
+    let rank = refill_rank(ev);
+    repair_with(ev, rank)
+}
+
+/// [`repair`] with an explicit refill ranking.
+pub(crate) fn repair_with(ev: &mut Evaluator<'_>, rank: Rank) -> u64 {
     let pb = ev.problem();
     let mut changed = 0;
     if pb.has_capacity() {
@@ -100,5 +107,5 @@ pub(crate) fn repair(ev: &mut Evaluator<'_>) -> u64 {
         // Float drift in the running cost must not leave a near-miss infeasible.
         ev.recompute();
     }
-    changed + greedy::fill(ev, refill_rank(ev))
+    changed + greedy::fill(ev, rank)
 }
