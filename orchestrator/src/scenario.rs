@@ -210,6 +210,10 @@ pub struct FireType {
     pub arrival_rate: f64,
     /// Range of the starting intensity of random arrivals, `(low, high)`.
     pub initial_intensity: (f64, f64),
+    /// How many robots can work one fire of this type in one tick (the room at its front,
+    /// MODEL.md's per-goal capacity `u_j`); the ones nearest its centre get to. `None`:
+    /// no limit.
+    pub crews: Option<u32>,
 }
 
 /// A fire the scenario places at a given tick.
@@ -533,6 +537,7 @@ struct RawFireType {
     #[serde(default = "zero")]
     arrival_rate: Real,
     initial_intensity: Span2,
+    crews: Option<u32>,
 }
 
 fn zero() -> Real {
@@ -985,6 +990,11 @@ fn check_fire_types(
                 format!("must be in [0, 1] per tick, got {v}")
             })?;
         }
+        if let Some(c) = f.crews {
+            ensure(c >= 1, &p.key("crews"), || {
+                "at least one robot must be able to work a fire".to_owned()
+            })?;
+        }
         let Span2(lo, hi) = f.initial_intensity;
         ensure(
             lo > suppression.out_below && hi <= 1.0,
@@ -1004,6 +1014,7 @@ fn check_fire_types(
             growth_noise: f.growth_noise.0,
             arrival_rate: f.arrival_rate.0,
             initial_intensity: (lo, hi),
+            crews: f.crews,
         });
     }
     Ok(out)

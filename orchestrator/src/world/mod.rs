@@ -9,7 +9,9 @@
 //!    suppression range (measured from where it stood at the start of the tick), makes one
 //!    attempt that succeeds with its type's TRUE quality for the fire's type (a Bernoulli draw
 //!    keyed by seed, tick, fire and robot); each success removes `suppression.step` of
-//!    intensity; a fire at or below `suppression.out_below` is out;
+//!    intensity; a fire at or below `suppression.out_below` is out. A fire type with `crews`
+//!    lets only that many robots work one fire per tick: those nearest its centre (ties to
+//!    the lower id); the others are crowded out and spend nothing;
 //! 2. motion: velocities clamped to the speed limit and to what the battery can pay for,
 //!    walls and the arena border stop the disc and it slides along them;
 //! 3. growth of every burning fire by a noisy logistic law, with noise from the fire's own
@@ -32,7 +34,7 @@ use rand_distr::{Distribution, Poisson};
 use crate::scenario::Scenario;
 pub use fire::Fire;
 pub use geometry::{Point, Segment};
-pub use robot::{Robot, RobotStatus};
+pub use robot::{AttemptResult, LastSuppression, Robot, RobotStatus};
 pub use sensing::{FireObservation, Sensing};
 use streams::{Purpose, stream};
 
@@ -104,6 +106,8 @@ pub struct StepReport {
     /// Suppression commands that could not be attempted: unknown or extinguished fire, fire
     /// out of reach, or an empty battery.
     pub refused_suppressions: u32,
+    /// Suppression commands in reach that found no room at the fire (its type's `crews`).
+    pub crowded_out: u32,
 }
 
 /// A fire's record for reports.
@@ -318,7 +322,17 @@ impl World {
         report: &mut StepReport,
     ) {
         let types = &self.scenario.fleet().types;
-        let mut knocked = vec![0u32; self.fires.len()];
+        let fire_types = self.scenario.fire_types();
+        // Valid attempts per fire: (distance to the fire's centre, robot id).
+        let mut crews: Vec<Vec<(f64, u32)>> = vec![Vec::new(); self.fires.len()];
+        let refuse = |robot: &mut Robot, fire: u32, report: &mut StepReport| {
+            robot.last_suppression = Some(LastSuppression {
+                tick: t,
+                fire,
+                result: AttemptResult::Refused,
+            });
+            report.refused_suppressions += 1;
+        };
         for (robot, order) in self.robots.iter_mut().zip(orders) {
             let Some(fire_id) = order.and_then(|o| o.suppress) else {
                 continue;
@@ -327,34 +341,83 @@ impl World {
                 types.get(robot.robot_type),
                 self.fires.get(fire_id as usize),
             ) else {
-                report.refused_suppressions += 1;
+                refuse(robot, fire_id, report);
                 continue;
             };
-            let in_reach =
-                robot.position.distance(fire.position) - fire.radius <= ty.suppression_range;
-            if !fire.is_burning() || !in_reach || robot.battery <= 0.0 {
-                report.refused_suppressions += 1;
+            let distance = robot.position.distance(fire.position);
+            if !fire.is_burning()
+                || distance - fire.radius > ty.suppression_range
+                || robot.battery <= 0.0
+            {
+                refuse(robot, fire_id, report);
                 continue;
             }
+            if let Some(crew) = crews.get_mut(fire_id as usize) {
+                crew.push((distance, robot.id));
+            }
+        }
+        let mut knocked = vec![0u32; self.fires.len()];
+        let mut workers: Vec<(u32, u32)> = Vec::new(); // (robot, fire)
+        for (fire, crew) in self.fires.iter().zip(crews.iter_mut()) {
+            let room = fire_types
+                .get(fire.fire_type)
+                .and_then(|ty| ty.crews)
+                .map_or(usize::MAX, |c| c as usize);
+            if crew.len() > room {
+                crew.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                for &(_, r) in &crew[room..] {
+                    if let Some(robot) = self.robots.get_mut(r as usize) {
+                        robot.last_suppression = Some(LastSuppression {
+                            tick: t,
+                            fire: fire.id,
+                            result: AttemptResult::CrowdedOut,
+                        });
+                    }
+                }
+                report.crowded_out += u32::try_from(crew.len() - room).unwrap_or(u32::MAX);
+                crew.truncate(room);
+            }
+            workers.extend(crew.iter().map(|&(_, r)| (r, fire.id)));
+        }
+        // Robot order, so the report does not depend on how fires were visited.
+        workers.sort_unstable();
+        for (robot_id, fire_id) in workers {
+            let (Some(robot), Some(fire)) = (
+                self.robots.get_mut(robot_id as usize),
+                self.fires.get(fire_id as usize),
+            ) else {
+                continue;
+            };
+            let Some(ty) = types.get(robot.robot_type) else {
+                continue;
+            };
             let quality = ty.quality.get(fire.fire_type).copied().unwrap_or(0.0);
-            let success = streams::suppression(seed, t, fire_id, robot.id)
+            let success = streams::suppression(seed, t, fire_id, robot_id)
                 .random_bool(quality.clamp(0.0, 1.0));
             if success {
                 knocked[fire_id as usize] += 1;
             }
+            robot.last_suppression = Some(LastSuppression {
+                tick: t,
+                fire: fire_id,
+                result: if success {
+                    AttemptResult::Success
+                } else {
+                    AttemptResult::Failure
+                },
+            });
             report.attempts.push(SuppressionOutcome {
-                robot: robot.id,
+                robot: robot_id,
                 robot_type: robot.robot_type,
                 fire: fire_id,
                 fire_type: fire.fire_type,
                 success,
             });
             if robot.spend(ty.drain_per_suppression) {
-                report.depleted.push(robot.id);
+                report.depleted.push(robot_id);
             }
         }
         let model = self.scenario.suppression();
-        let fire_types = self.scenario.fire_types();
         for (fire, hits) in self.fires.iter_mut().zip(knocked) {
             if hits == 0 {
                 continue;
@@ -466,6 +529,7 @@ impl World {
                 battery_capacity: ty.battery,
                 status: RobotStatus::Active,
                 travelled: 0.0,
+                last_suppression: None,
             });
         }
         self.robots = robots;
@@ -555,3 +619,8 @@ fn uniform_in(rng: &mut impl rand::Rng, lo: Point, hi: Point) -> Point {
     let y = lo.y + (hi.y - lo.y).max(0.0) * rng.random::<f64>();
     Point::new(x, y)
 }
+
+#[cfg(test)]
+mod allocation_check;
+#[cfg(test)]
+mod tests;

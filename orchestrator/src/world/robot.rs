@@ -15,6 +15,30 @@ pub enum RobotStatus {
     Lost,
 }
 
+/// What came of a robot's suppression command in the last step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum AttemptResult {
+    /// The attempt knocked the fire down a step.
+    Success,
+    /// The attempt was made and failed.
+    Failure,
+    /// In reach, but the fire had no room for another robot (its type's `crews`).
+    CrowdedOut,
+    /// Not attempted: unknown or extinguished fire, out of reach, or an empty battery.
+    Refused,
+}
+
+/// A robot's last suppression command and its result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct LastSuppression {
+    /// The tick the command was for.
+    pub tick: u32,
+    /// The fire it named.
+    pub fire: u32,
+    /// What came of it.
+    pub result: AttemptResult,
+}
+
 /// One robot's physical state.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Robot {
@@ -38,6 +62,8 @@ pub struct Robot {
     pub status: RobotStatus,
     /// Total distance driven, metres.
     pub travelled: f64,
+    /// Its last suppression command and what came of it (kept until the next one).
+    pub last_suppression: Option<LastSuppression>,
 }
 
 impl Robot {
@@ -58,6 +84,10 @@ impl Robot {
     /// Spends `energy`; an empty battery makes the robot depleted. Returns whether it did.
     pub(crate) fn spend(&mut self, energy: f64) -> bool {
         self.battery = (self.battery - energy).max(0.0);
+        // A rounding crumb of energy is no energy: without this a robot could creep forever.
+        if self.battery <= 1e-9 {
+            self.battery = 0.0;
+        }
         if self.battery <= 0.0 && self.status == RobotStatus::Active {
             self.status = RobotStatus::Depleted;
             return true;

@@ -4,7 +4,7 @@
 
 use super::World;
 use super::geometry::{Point, line_of_sight};
-use super::robot::{Robot, RobotStatus};
+use super::robot::{LastSuppression, Robot, RobotStatus};
 
 /// One seen fire.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -40,6 +40,9 @@ pub struct Sensing {
     pub battery_capacity: f64,
     /// Own status.
     pub status: RobotStatus,
+    /// Its last suppression command and what came of it (a robot feels whether its
+    /// extinguisher hit), for the Analyzer's learning.
+    pub last_suppression: Option<LastSuppression>,
     /// Fires in range and in sight, by id.
     pub fires: Vec<FireObservation>,
 }
@@ -77,6 +80,7 @@ pub(crate) fn sense(world: &World, robot: &Robot) -> Sensing {
         battery: robot.battery,
         battery_capacity: robot.battery_capacity,
         status: robot.status,
+        last_suppression: robot.last_suppression,
         fires,
     }
 }
