@@ -30,9 +30,9 @@ pub struct GridSpec {
 
 impl GridSpec {
     /// Defaults for a robot of the given radius: 1 m cells, 0.75 m margin, 3 m snapping.
-    /// 1 m cells made A* 4–13× cheaper than 0.5 m cells on a 100 m arena with one wall
-    /// (`examples/nav_timing.rs`); use 0.5 m cells (margin ≥ 0.36 m) for passages narrower
-    /// than about 2 × (radius + 0.75 m).
+    /// 1 m cells made A* around a wall 3–5× cheaper than 0.5 m cells on a 100 m arena
+    /// (`examples/nav_timing.rs`, side by side); use 0.5 m cells (margin ≥ 0.36 m) for
+    /// passages narrower than about 2 × (radius + 0.75 m).
     pub fn for_radius(robot_radius: f64) -> Self {
         Self {
             robot_radius,
@@ -65,7 +65,7 @@ impl GridSpec {
             return Err(NavError::Config {
                 field: "margin",
                 reason: format!(
-                    "{} m is less than cell_size/√2 = {needed:.3} m, so grid legs could graze walls",
+                    "{} m < cell_size/√2 = {needed:.3} m: grid legs could graze walls",
                     self.margin
                 ),
             });
@@ -307,8 +307,8 @@ impl OccupancyGrid {
     /// clear sight (within `max_snap`); a goal cut off from the start is reported as
     /// [`PlanError::Unreachable`] at once (connected components are precomputed). Cost: one
     /// A* over the grid (at worst every free cell, O(n log n)), plus O(path cells × walls) for
-    /// smoothing. Measured on a 100 m arena with one wall, release build: 5 µs in the open,
-    /// 0.2–0.5 ms around the wall with 1 m cells, 0.75–6 ms with 0.5 m cells.
+    /// smoothing. Measured on a 100 m arena with one wall, release build, p50: ~10 µs in the
+    /// open, 0.2–0.65 ms around the wall with 1 m cells, 0.75–2.5 ms with 0.5 m cells.
     pub fn plan(&self, from: Point, to: Point) -> Result<Path, PlanError> {
         let from = self.check_point(from, "from")?;
         let to = self.check_point(to, "to")?;
@@ -352,9 +352,9 @@ impl OccupancyGrid {
 
     /// Length in metres of the smoothed path [`plan`](Self::plan) would return.
     ///
-    /// Cost: exactly one `plan` (an A* plus smoothing, up to ~0.5 ms on a 100 m arena with
-    /// 1 m cells, O(1) for goals in another component). For many robot–goal pairs, call it per pair once
-    /// per change, not per tick.
+    /// Cost: exactly one `plan` (an A* plus smoothing, up to ~0.65 ms p50 on a 100 m arena
+    /// with 1 m cells; O(1) for goals in another component). For many robot–goal pairs, call
+    /// it per pair once per change, not per tick.
     pub fn path_length(&self, from: Point, to: Point) -> Result<f64, PlanError> {
         self.plan(from, to).map(|p| p.length)
     }
