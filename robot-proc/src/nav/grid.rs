@@ -30,8 +30,8 @@ pub struct GridSpec {
 
 impl GridSpec {
     /// Defaults for a robot of the given radius: 1 m cells, 0.75 m margin, 3 m snapping.
-    /// 1 m cells made A* around a wall 3–5× cheaper than 0.5 m cells on a 100 m arena
-    /// (`examples/nav_timing.rs`, side by side); use 0.5 m cells (margin ≥ 0.36 m) for
+    /// 1 m cells made A* around a wall 3–13× cheaper than 0.5 m cells on a 100 m arena
+    /// (p50 ratios, three side-by-side runs of `examples/nav_timing.rs`); use 0.5 m cells (margin ≥ 0.36 m) for
     /// passages narrower than about 2 × (radius + 0.75 m).
     pub fn for_radius(robot_radius: f64) -> Self {
         Self {
@@ -308,7 +308,7 @@ impl OccupancyGrid {
     /// [`PlanError::Unreachable`] at once (connected components are precomputed). Cost: one
     /// A* over the grid (at worst every free cell, O(n log n)), plus O(path cells × walls) for
     /// smoothing. Measured on a 100 m arena with one wall, release build, p50: ~10 µs in the
-    /// open, 0.2–0.65 ms around the wall with 1 m cells, 0.75–2.5 ms with 0.5 m cells.
+    /// open, 0.17–0.65 ms around the wall with 1 m cells, 0.75–3.2 ms with 0.5 m cells.
     pub fn plan(&self, from: Point, to: Point) -> Result<Path, PlanError> {
         let from = self.check_point(from, "from")?;
         let to = self.check_point(to, "to")?;
