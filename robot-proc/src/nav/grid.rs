@@ -31,8 +31,8 @@ pub struct GridSpec {
 impl GridSpec {
     /// Defaults for a robot of the given radius: 1 m cells, 0.75 m margin, 3 m snapping.
     /// 1 m cells made A* around a wall 3–13× cheaper than 0.5 m cells on a 100 m arena
-    /// (p50 ratios, three side-by-side runs of `examples/nav_timing.rs`); use 0.5 m cells (margin ≥ 0.36 m) for
-    /// passages narrower than about 2 × (radius + 0.75 m).
+    /// (p50 ratios, three side-by-side runs of `examples/nav_timing.rs`); use 0.5 m cells
+    /// (margin ≥ 0.36 m) for passages narrower than about 2 × (radius + 0.75 m).
     pub fn for_radius(robot_radius: f64) -> Self {
         Self {
             robot_radius,
