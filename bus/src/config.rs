@@ -109,6 +109,12 @@ impl BusConfig {
         let root_path = iceoryx2::prelude::Path::new(root.as_bytes())
             .map_err(|e| setup_err(format!("use root `{root}`"), e))?;
         config.global.set_root_path(&root_path);
+        // The orchestrator sweeps dead nodes (it supervises every process). Left on, every
+        // starting process would list every node of the run (quadratic start-up), and a node
+        // still being created can look dead to a neighbour that starts at the same moment.
+        config.global.node.cleanup_dead_nodes_on_creation = false;
+        config.global.node.cleanup_dead_nodes_on_destruction = false;
+        config.global.service.cleanup_dead_nodes_on_open = false;
         let ports = self.robots as usize + SPARE_PORTS;
         let pubsub = &mut config.defaults.publish_subscribe;
         pubsub.max_nodes = ports;

@@ -8,6 +8,7 @@
 pub mod clock;
 pub mod config;
 pub mod liveness;
+pub mod logging;
 pub mod messages;
 pub mod port;
 pub mod topics;

@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code
 //! Ports of one run, exercised between two nodes in one process: delivery, wake-up,
 //! validation of malformed samples, gap counting, and leaving nothing behind.
 

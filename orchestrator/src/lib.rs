@@ -1,5 +1,10 @@
-//! placeholder
+//! The orchestrator: the simulated world, the clock, and the supervision of every process of a
+//! swarm run. The binary (`main.rs`) is a thin command line over [`run::run`].
 
 pub mod render;
+pub mod report;
+pub mod run;
 pub mod scenario;
+pub mod swarm;
+pub mod wire;
 pub mod world;

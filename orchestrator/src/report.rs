@@ -1,0 +1,277 @@
+//! What a run leaves in its output directory, and writing it without half-written files.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+/// Percentiles of a duration, milliseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+/// A histogram of durations in microseconds, reported in milliseconds.
+#[derive(Debug)]
+pub struct Latency {
+    histogram: hdrhistogram::Histogram<u64>,
+}
+
+impl Default for Latency {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Latency {
+    /// An empty histogram from 1 µs to one hour at 3 significant digits.
+    pub fn new() -> Self {
+        // Constant bounds within hdrhistogram's documented limits: this cannot fail.
+        #[allow(clippy::expect_used)]
+        let histogram = hdrhistogram::Histogram::new_with_bounds(1, 3_600_000_000, 3)
+            .expect("valid constant histogram bounds");
+        Self { histogram }
+    }
+
+    /// Records one duration.
+    pub fn record(&mut self, d: std::time::Duration) {
+        self.record_us(d.as_micros().min(u64::MAX as u128) as u64);
+    }
+
+    /// Records one duration given in microseconds (values beyond the range are clamped).
+    pub fn record_us(&mut self, us: u64) {
+        self.histogram.saturating_record(us.max(1));
+    }
+
+    /// Samples recorded.
+    pub fn len(&self) -> u64 {
+        self.histogram.len()
+    }
+
+    /// True if nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.histogram.is_empty()
+    }
+
+    /// p50, p99 and max in milliseconds (zeros if empty).
+    pub fn percentiles(&self) -> Percentiles {
+        if self.histogram.is_empty() {
+            return Percentiles::default();
+        }
+        let ms = |us: u64| us as f64 / 1000.0;
+        Percentiles {
+            p50: ms(self.histogram.value_at_quantile(0.50)),
+            p99: ms(self.histogram.value_at_quantile(0.99)),
+            max: ms(self.histogram.max()),
+        }
+    }
+}
+
+/// One threat's life, for `report.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ThreatLine {
+    /// Fire id.
+    pub id: u32,
+    /// Fire type name.
+    pub fire_type: String,
+    /// Tick it appeared.
+    pub appeared_tick: u32,
+    /// Tick it was put out, if it was.
+    pub removed_tick: Option<u32>,
+    /// Danger `q`.
+    pub danger: f64,
+}
+
+/// Bus health over the run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct BusHealth {
+    /// Samples rejected by validation, summed over every process.
+    pub rejected: u64,
+    /// Samples lost to queue overflow (sequence gaps), summed over every process.
+    pub dropped: u64,
+    /// Robot-ticks in which a live robot did not answer within the bound.
+    pub missed_ticks: u64,
+}
+
+/// What the run left on the system after cleaning up; both must be zero.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct LeftoverCount {
+    /// Child processes still present (alive or unreaped).
+    pub processes: usize,
+    /// `/dev/shm` files of the run, plus its root directory if it still exists.
+    pub shm_files: usize,
+}
+
+/// Time per phase of a lockstep tick, milliseconds: where the time goes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct TickPhases {
+    /// Building and publishing the frame (sensing every robot, writing shared memory, notify).
+    pub frame: Percentiles,
+    /// From the frame's notify until the last robot's report arrived.
+    pub robots: Percentiles,
+    /// Physics, fires and damage accounting.
+    pub world: Percentiles,
+}
+
+/// Resources the robot processes reported about themselves.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct RobotResources {
+    /// CPU time of all robot processes together, seconds.
+    pub cpu_s_total: f64,
+    /// Median resident set size of one robot process, MiB.
+    pub rss_mib_p50: f64,
+    /// Largest resident set size of one robot process, MiB.
+    pub rss_mib_max: f64,
+}
+
+/// `report.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// Scenario name.
+    pub scenario: String,
+    /// Where the scenario came from (file path or `embedded:paper`).
+    pub scenario_origin: String,
+    /// Seed used.
+    pub seed: u64,
+    /// Ticks simulated.
+    pub ticks: u32,
+    /// `lockstep` or `realtime`.
+    pub clock: String,
+    /// Robot policy.
+    pub policy: String,
+    /// Robots in the swarm.
+    pub robots: u32,
+    /// Process id of each robot, by robot id.
+    pub robot_pids: Vec<u32>,
+    /// Wall-clock time of the tick loop, seconds.
+    pub wall_s: f64,
+    /// Ticks per wall-clock second.
+    pub ticks_per_s: f64,
+    /// Wall time per tick.
+    pub tick_ms: Percentiles,
+    /// Where a tick's time goes.
+    pub tick_phases_ms: TickPhases,
+    /// Cumulative damage Σ danger × intensity.
+    pub damage: f64,
+    /// Cumulative damage of the baseline world (same seed, nobody suppresses).
+    pub baseline_damage: f64,
+    /// 1 − damage / baseline_damage.
+    pub prevented_fraction: f64,
+    /// Fires that were put out.
+    pub fires_removed: usize,
+    /// Every threat of the run.
+    pub threats: Vec<ThreatLine>,
+    /// Bus health.
+    pub bus: BusHealth,
+    /// Robot process resources.
+    pub robot_resources: RobotResources,
+    /// Robots alive at the end.
+    pub robots_alive: usize,
+    /// True if the run was interrupted (SIGINT/SIGTERM) before its last tick.
+    pub interrupted: bool,
+    /// What was left behind.
+    pub leftovers: LeftoverCount,
+}
+
+/// One line of `timeline.csv`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimelineRow {
+    /// Tick.
+    pub tick: u32,
+    /// Damage in this tick.
+    pub damage: f64,
+    /// Baseline damage in this tick.
+    pub baseline_damage: f64,
+    /// Fires burning at the end of the tick.
+    pub active_fires: usize,
+    /// Robots active at the end of the tick.
+    pub alive_robots: usize,
+}
+
+/// Errors writing outputs.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {path}: {source}")]
+pub struct OutputError {
+    /// The file.
+    pub path: PathBuf,
+    /// Why.
+    pub source: std::io::Error,
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory, synced, then
+/// renamed over the target, so a reader never sees half a file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let err = |source| OutputError {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(err)?;
+    tmp.write_all(bytes).map_err(err)?;
+    tmp.as_file().sync_all().map_err(err)?;
+    tmp.persist(path).map_err(|e| err(e.error))?;
+    Ok(())
+}
+
+/// `timeline.csv` text.
+pub fn timeline_csv(rows: &[TimelineRow]) -> String {
+    let mut out = String::from("tick,damage,baseline_damage,active_fires,alive_robots\n");
+    for r in rows {
+        out.push_str(&format!(
+            "{},{:.9},{:.9},{},{}\n",
+            r.tick, r.damage, r.baseline_damage, r.active_fires, r.alive_robots
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_of_known_samples() {
+        let mut l = Latency::new();
+        for us in 1..=1000 {
+            l.record_us(us);
+        }
+        let p = l.percentiles();
+        assert!((p.p50 - 0.5).abs() < 0.01, "{p:?}");
+        assert!((p.p99 - 0.99).abs() < 0.01, "{p:?}");
+        assert!((p.max - 1.0).abs() < 0.01, "{p:?}");
+        assert_eq!(Latency::new().percentiles(), Percentiles::default());
+    }
+
+    #[test]
+    fn atomic_write_replaces_whole_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("report.json");
+        write_atomic(&path, b"first").unwrap();
+        write_atomic(&path, b"second").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "second");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            1,
+            "no temporary left"
+        );
+    }
+
+    #[test]
+    fn timeline_has_a_header_and_one_line_per_tick() {
+        let rows = [TimelineRow {
+            tick: 0,
+            damage: 0.5,
+            baseline_damage: 0.5,
+            active_fires: 5,
+            alive_robots: 100,
+        }];
+        let csv = timeline_csv(&rows);
+        assert_eq!(csv.lines().count(), 2);
+        assert!(csv.lines().nth(1).unwrap().starts_with("0,0.5"));
+    }
+}

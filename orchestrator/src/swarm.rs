@@ -1,0 +1,364 @@
+//! The swarm's processes: spawning them, knowing which are alive, and never leaving one behind.
+//!
+//! Every process of a run is a child of the orchestrator. [`Swarm`] owns them; dropping it
+//! kills and reaps whatever still runs, so an error or a panic in the orchestrator cannot
+//! orphan a robot.
+
+use std::ffi::OsString;
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// What a child process is in the swarm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Role {
+    /// Robot with this id.
+    Robot(u32),
+    /// The Analyzer.
+    Analyzer,
+    /// The planner.
+    Planner,
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Role::Robot(id) => write!(f, "robot:{id}"),
+            Role::Analyzer => f.write_str("analyzer"),
+            Role::Planner => f.write_str("planner"),
+        }
+    }
+}
+
+/// Errors of process management.
+#[derive(Debug, thiserror::Error)]
+pub enum SwarmError {
+    /// The program could not be started.
+    #[error("cannot start {role} ({program}): {source}")]
+    Spawn {
+        /// Which process.
+        role: Role,
+        /// The program.
+        program: String,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// One child process.
+#[derive(Debug)]
+pub struct Member {
+    /// What it is.
+    pub role: Role,
+    /// Its process id.
+    pub pid: u32,
+    child: Child,
+    exit: Option<ExitStatus>,
+}
+
+impl Member {
+    /// How it ended, once it has.
+    pub fn exit(&self) -> Option<ExitStatus> {
+        self.exit
+    }
+}
+
+/// The program every child runs: the orchestrator's own executable in a hidden subcommand
+/// (`robot`, `analyzer`, `planner`), so one `cargo run -p orchestrator` builds all of it.
+#[derive(Debug, Clone)]
+pub struct Program {
+    /// Executable.
+    pub exe: PathBuf,
+    /// Arguments every child gets after its subcommand's own (the bus configuration).
+    pub common_args: Vec<String>,
+}
+
+/// The running children of one run.
+#[derive(Debug, Default)]
+pub struct Swarm {
+    members: Vec<Member>,
+}
+
+impl Swarm {
+    /// An empty swarm.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Starts `program subcommand args… common_args…` as the process for `role`.
+    pub fn spawn(
+        &mut self,
+        role: Role,
+        program: &Program,
+        subcommand: &str,
+        args: &[OsString],
+    ) -> Result<u32, SwarmError> {
+        let mut cmd = Command::new(&program.exe);
+        cmd.arg(subcommand).args(args).args(&program.common_args);
+        cmd.stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit());
+        let parent = std::process::id();
+        // SAFETY: the closure runs in the forked child before exec and calls only
+        // async-signal-safe functions (close_range, prctl, getppid, _exit).
+        unsafe {
+            cmd.pre_exec(move || {
+                // iceoryx2 opens its files without close-on-exec; a child must not inherit
+                // them (it would keep the parent's ports alive). CLOEXEC rather than close,
+                // so std's own exec-error pipe keeps working.
+                libc::close_range(
+                    3,
+                    libc::c_uint::MAX,
+                    libc::CLOSE_RANGE_CLOEXEC as libc::c_int,
+                );
+                // If the orchestrator dies, its children are told to leave (they exit cleanly
+                // on SIGTERM); a parent that died before this line is caught by the check.
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                if libc::getppid() as u32 != parent {
+                    libc::_exit(70);
+                }
+                Ok(())
+            });
+        }
+        let child = cmd.spawn().map_err(|source| SwarmError::Spawn {
+            role,
+            program: program.exe.display().to_string(),
+            source,
+        })?;
+        let pid = child.id();
+        self.members.push(Member {
+            role,
+            pid,
+            child,
+            exit: None,
+        });
+        Ok(pid)
+    }
+
+    /// The children, in spawn order.
+    pub fn members(&self) -> &[Member] {
+        &self.members
+    }
+
+    /// The process id of `role`'s current process.
+    pub fn pid(&self, role: Role) -> Option<u32> {
+        self.members
+            .iter()
+            .rev()
+            .find(|m| m.role == role)
+            .map(|m| m.pid)
+    }
+
+    /// Collects children that have exited since the last call (non-blocking `waitpid`).
+    pub fn reap(&mut self) -> Vec<(Role, u32, ExitStatus)> {
+        let mut ended = Vec::new();
+        for m in self.members.iter_mut().filter(|m| m.exit.is_none()) {
+            if let Ok(Some(status)) = m.child.try_wait() {
+                m.exit = Some(status);
+                ended.push((m.role, m.pid, status));
+            }
+        }
+        ended
+    }
+
+    /// Children not yet reaped.
+    pub fn running(&self) -> usize {
+        self.members.iter().filter(|m| m.exit.is_none()).count()
+    }
+
+    /// Sends `signal` to `role`'s process if it still runs.
+    pub fn signal(&self, role: Role, signal: i32) -> bool {
+        match self
+            .members
+            .iter()
+            .rev()
+            .find(|m| m.role == role && m.exit.is_none())
+        {
+            // SAFETY: kill(2) on the pid of an unreaped child: the pid cannot have been reused.
+            Some(m) => unsafe { libc::kill(m.pid as libc::pid_t, signal) == 0 },
+            None => false,
+        }
+    }
+
+    /// Waits until every child has exited or `grace` has passed, then kills and reaps the
+    /// rest. Returns the roles that had to be killed.
+    pub fn shut_down(&mut self, grace: Duration) -> Vec<Role> {
+        let deadline = Instant::now() + grace;
+        let exits = ExitWatch::new(
+            self.members
+                .iter()
+                .filter(|m| m.exit.is_none())
+                .map(|m| m.pid),
+        );
+        loop {
+            self.reap();
+            let left = deadline.saturating_duration_since(Instant::now());
+            if self.running() == 0 || left.is_zero() {
+                break;
+            }
+            let running: Vec<u32> = self
+                .members
+                .iter()
+                .filter(|m| m.exit.is_none())
+                .map(|m| m.pid)
+                .collect();
+            exits.wait(left, &running);
+        }
+        self.kill_all()
+    }
+
+    /// Kills and reaps every child still running; returns their roles.
+    pub fn kill_all(&mut self) -> Vec<Role> {
+        let mut killed = Vec::new();
+        for m in self.members.iter_mut().filter(|m| m.exit.is_none()) {
+            let _ = m.child.kill();
+            if let Ok(status) = m.child.wait() {
+                m.exit = Some(status);
+            }
+            killed.push(m.role);
+        }
+        killed
+    }
+}
+
+impl Drop for Swarm {
+    fn drop(&mut self) {
+        let killed = self.kill_all();
+        if !killed.is_empty() {
+            tracing::warn!(
+                count = killed.len(),
+                "killed children still running at shutdown"
+            );
+        }
+    }
+}
+
+/// Sleeps until one of a set of processes exits, through one pidfd per process (no polling).
+struct ExitWatch {
+    fds: Vec<(u32, libc::pollfd)>,
+}
+
+impl ExitWatch {
+    fn new(pids: impl Iterator<Item = u32>) -> Self {
+        let fds = pids
+            .filter_map(|pid| {
+                // SAFETY: pidfd_open takes a pid and flags and returns a new descriptor or -1.
+                let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::pid_t, 0) };
+                let poll = libc::pollfd {
+                    fd: fd as libc::c_int,
+                    events: libc::POLLIN,
+                    revents: 0,
+                };
+                (fd >= 0).then_some((pid, poll))
+            })
+            .collect();
+        Self { fds }
+    }
+
+    /// Returns when one of the `running` processes has exited (its pidfd is readable) or
+    /// after `timeout`. Processes already reaped are left out: their pidfds stay readable.
+    fn wait(&self, timeout: Duration, running: &[u32]) {
+        let mut fds: Vec<libc::pollfd> = self
+            .fds
+            .iter()
+            .filter(|(pid, _)| running.contains(pid))
+            .map(|(_, p)| *p)
+            .collect();
+        if fds.is_empty() {
+            return;
+        }
+        let ms = timeout.as_millis().clamp(1, i32::MAX as u128) as libc::c_int;
+        // SAFETY: `fds` is a valid array of pollfd of the given length.
+        unsafe { libc::poll(fds.as_mut_ptr(), fds.len() as libc::nfds_t, ms) };
+    }
+}
+
+impl Drop for ExitWatch {
+    fn drop(&mut self) {
+        for (_, p) in &self.fds {
+            // SAFETY: closing descriptors this struct opened and owns.
+            unsafe { libc::close(p.fd) };
+        }
+    }
+}
+
+/// How an exit status reads in reports: `exit 0`, `signal 9`.
+pub fn describe_exit(status: ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exit {code}"),
+        (None, Some(sig)) => format!("signal {sig}"),
+        _ => "unknown".into(),
+    }
+}
+
+/// Processes whose parent is this process, found in `/proc` (independent of what [`Swarm`]
+/// believes). Zombies count: they are unreaped children.
+pub fn children_of_self() -> usize {
+    let me = std::process::id().to_string();
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .bytes()
+                .all(|b| b.is_ascii_digit())
+        })
+        .filter_map(|e| std::fs::read_to_string(e.path().join("stat")).ok())
+        .filter(|stat| {
+            // Field 4 is the parent pid; the command name (field 2) may contain spaces, so
+            // count fields after its closing parenthesis.
+            stat.rsplit_once(')')
+                .and_then(|(_, rest)| rest.split_whitespace().nth(1).map(|ppid| ppid == me))
+                .unwrap_or(false)
+        })
+        .count()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn true_program() -> Program {
+        Program {
+            exe: PathBuf::from("/bin/sh"),
+            common_args: vec![],
+        }
+    }
+
+    #[test]
+    fn children_are_reaped_and_none_is_left() {
+        let mut swarm = Swarm::new();
+        let program = true_program();
+        let pid = swarm
+            .spawn(Role::Robot(0), &program, "-c", &["exit 3".into()])
+            .unwrap();
+        assert!(pid > 0);
+        swarm
+            .spawn(Role::Robot(1), &program, "-c", &["sleep 30".into()])
+            .unwrap();
+        let killed = swarm.shut_down(Duration::from_millis(200));
+        assert_eq!(killed, vec![Role::Robot(1)]);
+        assert_eq!(swarm.running(), 0);
+        assert_eq!(swarm.members()[0].exit().and_then(|s| s.code()), Some(3));
+    }
+
+    #[test]
+    fn dropping_the_swarm_kills_its_children() {
+        let pid;
+        {
+            let mut swarm = Swarm::new();
+            pid = swarm
+                .spawn(Role::Planner, &true_program(), "-c", &["sleep 30".into()])
+                .unwrap();
+            assert!(swarm.signal(Role::Planner, 0));
+            assert!(children_of_self() >= 1);
+        }
+        // SAFETY: probing a pid with signal 0 has no effect on any process.
+        let alive = unsafe { libc::kill(pid as libc::pid_t, 0) } == 0;
+        assert!(!alive, "the child survived the swarm");
+    }
+}

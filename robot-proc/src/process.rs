@@ -1,0 +1,317 @@
+//! One robot as an OS process on the bus: wait for a frame, decide, report.
+
+use std::time::Duration;
+
+use bus::topics::{FrameTopic, MapTopic, ReportTopic};
+use bus::{
+    BODY_ACTIVE, Bus, BusConfig, BusError, FRAME_STOP, MAX_SEEN_FIRES, NONE, REPORT_BYE,
+    REPORT_HELLO, REPORT_TICK, RobotReport, RobotSense, WaitSet, Wake, WorldMap,
+};
+
+use crate::controller::{
+    Command, Controller, ControllerConfig, ControllerError, FireSeen, Order, RobotParams, Sensing,
+    Status,
+};
+use crate::nav::{Map, Segment};
+use crate::resources::ResourceProbe;
+
+/// Which policy the robot follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Policy {
+    /// No planner: the robot takes the nearest fire it has detected itself.
+    Nearest,
+}
+
+/// Command line of a robot process.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RobotArgs {
+    /// This robot's id (its index in the run's frames).
+    #[arg(long)]
+    pub id: u32,
+    /// Policy.
+    #[arg(long, value_enum, default_value = "nearest")]
+    pub policy: Policy,
+    /// Read this process's CPU time and memory every N ticks.
+    #[arg(long, default_value_t = 20)]
+    pub resources_every: u64,
+    /// Leave if no frame arrives for this long while the orchestrator is gone, seconds.
+    #[arg(long, default_value_t = 2.0)]
+    pub orphan_check_s: f64,
+    /// The run's bus.
+    #[command(flatten)]
+    pub bus: BusConfig,
+}
+
+/// Why a robot process stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotError {
+    /// The bus failed.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// The map does not make a usable controller.
+    #[error("robot {robot}: {source}")]
+    Controller {
+        /// Robot id.
+        robot: u32,
+        /// Why.
+        source: ControllerError,
+    },
+    /// The robot's id is outside the run.
+    #[error("robot id {id} is outside the run's {robots} robots")]
+    Id {
+        /// The id.
+        id: u32,
+        /// Robots in the run.
+        robots: u32,
+    },
+    /// The orchestrator died; the robot left.
+    #[error("robot {0}: the orchestrator is gone")]
+    Orphaned(u32),
+}
+
+/// How a robot's controller status reads on the bus.
+pub fn status_code(status: Status) -> u32 {
+    match status {
+        Status::Idle => 0,
+        Status::Exploring => 1,
+        Status::Travelling => 2,
+        Status::Suppressing => 3,
+        Status::Unreachable => 4,
+        Status::Depleted => 5,
+    }
+}
+
+/// Runs one robot until the stop frame, a termination signal, or the orchestrator's death.
+pub fn run(args: &RobotArgs) -> Result<(), RobotError> {
+    if args.id >= args.bus.robots {
+        return Err(RobotError::Id {
+            id: args.id,
+            robots: args.bus.robots,
+        });
+    }
+    name_process(&format!("robot-{}", args.id));
+    let parent = std::os::unix::process::parent_id();
+    let bus = Bus::join(&args.bus, &format!("robot-{}", args.id))?;
+    let map_in = bus.subscriber::<MapTopic>()?;
+    let frames = bus.slice_subscriber::<FrameTopic>()?;
+    let mut out = bus.publisher::<ReportTopic>(args.id)?;
+    let set = WaitSet::new()?;
+    let waiter = set.attach(&[&frames])?;
+    out.send(RobotReport {
+        kind: REPORT_HELLO,
+        ..Default::default()
+    })?;
+
+    let mut robot = Robot::new(args);
+    let silence = Duration::from_secs_f64(args.orphan_check_s.max(0.05));
+    loop {
+        match waiter.wait(silence)? {
+            Wake::Terminate => break,
+            Wake::Timeout => {
+                // Silence is normal while the orchestrator waits for others; silence with the
+                // orchestrator gone is not.
+                if std::os::unix::process::parent_id() != parent {
+                    return Err(RobotError::Orphaned(args.id));
+                }
+                continue;
+            }
+            Wake::Ready { .. } => {}
+        }
+        if let Some(map) = map_in.latest()? {
+            robot.map = Some(map);
+        }
+        let mut newest: Option<(u64, RobotSense)> = None;
+        let mut stop = false;
+        frames.drain(|view| {
+            if view.header().flags & FRAME_STOP != 0 {
+                stop = true;
+            } else if let Ok(entry) = view.entry(args.id as usize) {
+                newest = Some((view.header().tick, entry));
+            }
+        })?;
+        if stop {
+            break;
+        }
+        if let Some((tick, sense)) = newest {
+            let mut report = robot.decide(tick, &sense)?;
+            report.rejected += frames.stats().rejected() + map_in.stats().rejected();
+            report.dropped = frames.stats().dropped() + map_in.stats().dropped();
+            out.send(report)?;
+        }
+    }
+    let mut bye = robot.report(REPORT_BYE, robot.last_tick, &idle());
+    bye.rejected = robot.bad_input + frames.stats().rejected() + map_in.stats().rejected();
+    bye.dropped = frames.stats().dropped() + map_in.stats().dropped();
+    out.send(bye)?;
+    Ok(())
+}
+
+/// The robot's state between frames.
+struct Robot {
+    id: u32,
+    policy: Policy,
+    map: Option<WorldMap>,
+    controller: Option<Controller>,
+    capacity: f64,
+    probe: Option<ResourceProbe>,
+    resources_every: u64,
+    cpu_time_us: u64,
+    rss_kib: u64,
+    heartbeat: u64,
+    last_tick: u64,
+    bad_input: u64,
+}
+
+impl Robot {
+    fn new(args: &RobotArgs) -> Self {
+        Self {
+            id: args.id,
+            policy: args.policy,
+            map: None,
+            controller: None,
+            capacity: 1.0,
+            probe: ResourceProbe::new().ok(),
+            resources_every: args.resources_every.max(1),
+            cpu_time_us: 0,
+            rss_kib: 0,
+            heartbeat: 0,
+            last_tick: 0,
+            bad_input: 0,
+        }
+    }
+
+    /// Builds the controller once both the map and the robot's kind (named in every frame
+    /// entry) are known; both are fixed for the run.
+    fn build(&mut self, map: &WorldMap, kind: bus::RobotKind) -> Result<Controller, RobotError> {
+        let arena = Map {
+            width: map.width as f64,
+            height: map.height as f64,
+            obstacles: map
+                .walls()
+                .iter()
+                .map(|w| Segment {
+                    a: (w.a.x as f64, w.a.y as f64),
+                    b: (w.b.x as f64, w.b.y as f64),
+                })
+                .collect(),
+        };
+        let params = RobotParams {
+            radius: kind.radius as f64,
+            max_speed: kind.speed_limit as f64,
+            sensor_range: kind.sensor_range as f64,
+            suppression_range: kind.suppress_range as f64,
+            dt: map.dt as f64,
+        };
+        self.capacity = (kind.battery_capacity as f64).max(f64::MIN_POSITIVE);
+        Controller::new(
+            arena,
+            params,
+            ControllerConfig::default(),
+            self.id,
+            map.seed,
+        )
+        .map_err(|source| RobotError::Controller {
+            robot: self.id,
+            source,
+        })
+    }
+
+    fn decide(&mut self, tick: u64, sense: &RobotSense) -> Result<RobotReport, RobotError> {
+        self.last_tick = tick;
+        if self.controller.is_none()
+            && let Some(map) = self.map
+        {
+            let kind = map
+                .kinds()
+                .get(sense.kind as usize)
+                .copied()
+                .unwrap_or_default();
+            self.controller = Some(self.build(&map, kind)?);
+        }
+        if tick.is_multiple_of(self.resources_every)
+            && let Some(r) = self.probe.as_mut().and_then(|p| p.sample().ok())
+        {
+            self.cpu_time_us = r.cpu_total_us();
+            self.rss_kib = r.rss_bytes / 1024;
+        }
+        let command = match (&mut self.controller, sense.status) {
+            (Some(controller), BODY_ACTIVE) => {
+                let sensing = Sensing {
+                    tick,
+                    position: (sense.position.x as f64, sense.position.y as f64),
+                    heading: sense.heading as f64,
+                    battery: sense.battery as f64 / self.capacity,
+                    fires: sense
+                        .fires()
+                        .iter()
+                        .map(|f| FireSeen {
+                            id: f.id,
+                            position: (f.position.x as f64, f.position.y as f64),
+                            intensity: f.intensity as f64,
+                            fire_type: f.fire_type as u16,
+                        })
+                        .collect(),
+                };
+                let order = match self.policy {
+                    Policy::Nearest => Order::Nearest,
+                };
+                match controller.tick(&sensing, &order) {
+                    Ok(c) => c,
+                    Err(e) => {
+                        self.bad_input += 1;
+                        tracing::debug!(robot = self.id, error = %e, "frame entry not usable");
+                        idle()
+                    }
+                }
+            }
+            _ => idle(),
+        };
+        let mut report = self.report(REPORT_TICK, tick, &command);
+        report.rejected = self.bad_input;
+        for (slot, fire) in report
+            .detections
+            .iter_mut()
+            .zip(sense.fires().iter().take(MAX_SEEN_FIRES))
+        {
+            *slot = *fire;
+            report.n_detections += 1;
+        }
+        Ok(report)
+    }
+
+    fn report(&mut self, kind: u32, tick: u64, command: &Command) -> RobotReport {
+        self.heartbeat += 1;
+        RobotReport {
+            tick,
+            kind,
+            heartbeat: self.heartbeat,
+            cpu_time_us: self.cpu_time_us,
+            rss_kib: self.rss_kib,
+            status: status_code(command.status),
+            velocity: bus::Point::new(command.velocity.0, command.velocity.1),
+            suppress: command.suppress.unwrap_or(NONE),
+            target: command.target.unwrap_or(NONE),
+            ..Default::default()
+        }
+    }
+}
+
+/// Stand still, do nothing.
+fn idle() -> Command {
+    Command {
+        velocity: (0.0, 0.0),
+        suppress: None,
+        target: None,
+        status: Status::Idle,
+    }
+}
+
+/// Names the process (as `ps` and `top` show it) after its role.
+fn name_process(name: &str) {
+    let mut bytes = [0u8; 16];
+    for (b, c) in bytes.iter_mut().zip(name.bytes().take(15)) {
+        *b = c;
+    }
+    // SAFETY: PR_SET_NAME reads a NUL-terminated string of at most 16 bytes from the pointer.
+    unsafe { libc::prctl(libc::PR_SET_NAME, bytes.as_ptr() as libc::c_ulong, 0, 0, 0) };
+}
