@@ -201,7 +201,11 @@ fn gap_r(total: f64, reference: f64, w: f64) -> f64 {
     let r_ref = total - reference;
     let r = total - w;
     if r_ref.abs() < 1e-12 * total.max(1.0) {
-        if (r - r_ref).abs() < 1e-12 * total.max(1.0) { 0.0 } else { f64::INFINITY }
+        if (r - r_ref).abs() < 1e-12 * total.max(1.0) {
+            0.0
+        } else {
+            f64::INFINITY
+        }
     } else {
         100.0 * (r - r_ref) / r_ref
     }
@@ -213,7 +217,11 @@ fn median(v: &mut [f64]) -> f64 {
     }
     v.sort_by(|a, b| a.total_cmp(b));
     let k = v.len() / 2;
-    if v.len() % 2 == 1 { v[k] } else { 0.5 * (v[k - 1] + v[k]) }
+    if v.len() % 2 == 1 {
+        v[k]
+    } else {
+        0.5 * (v[k - 1] + v[k])
+    }
 }
 
 fn ms(d: Duration) -> f64 {
@@ -262,7 +270,11 @@ fn run_options(base: &SolveOptions, algorithm: Algorithm) -> SolveOptions {
     SolveOptions {
         algorithm,
         trace: true,
-        bound_iterations: if algorithm == Algorithm::Fips { base.bound_iterations } else { 0 },
+        bound_iterations: if algorithm == Algorithm::Fips {
+            base.bound_iterations
+        } else {
+            0
+        },
         ..base.clone()
     }
 }
@@ -303,8 +315,14 @@ fn run_family(spec: FamilySpec, report: &mut Report, out: &mut String) -> anyhow
         let (reference, reference_kind) = if let Some((v, kind)) = case.known {
             (v, kind.to_string())
         } else if spec.exact {
-            let ex = runs.iter().find(|(n, _)| n == "exact").map(|(_, s)| s.objective);
-            (ex.unwrap_or(best_found), "exact (branch and bound)".to_string())
+            let ex = runs
+                .iter()
+                .find(|(n, _)| n == "exact")
+                .map(|(_, s)| s.objective);
+            (
+                ex.unwrap_or(best_found),
+                "exact (branch and bound)".to_string(),
+            )
         } else if spec.reference_is_bound {
             (ub, "upper bound (Frank-Wolfe, 500 it.)".to_string())
         } else {
@@ -434,8 +452,16 @@ fn check_target(
         f if f.starts_with("goal-only") => {
             let greedy = s.iter().find(|x| x.solver == "greedy")?;
             let never_worse = results.iter().all(|r| {
-                let g = r.runs.iter().find(|x| x.solver == "greedy").map(|x| x.objective);
-                let f = r.runs.iter().find(|x| x.solver == "fips").map(|x| x.objective);
+                let g = r
+                    .runs
+                    .iter()
+                    .find(|x| x.solver == "greedy")
+                    .map(|x| x.objective);
+                let f = r
+                    .runs
+                    .iter()
+                    .find(|x| x.solver == "fips")
+                    .map(|x| x.objective);
                 matches!((g, f), (Some(g), Some(f)) if f >= g - 1e-9 * g.abs().max(1.0))
             });
             (
@@ -457,8 +483,15 @@ fn print_family(f: &FamilySummary, out: &mut String) {
     let _ = writeln!(
         out,
         "  {:<12} {:>11} {:>11} {:>11} {:>11} {:>10} {:>10} {:>10} {:>6}",
-        "solver", "gapW med%", "gapW max%", "gapR med%", "gapR max%", "t med ms", "t max ms",
-        "t->tgt ms", "infeas"
+        "solver",
+        "gapW med%",
+        "gapW max%",
+        "gapR med%",
+        "gapR max%",
+        "t med ms",
+        "t max ms",
+        "t->tgt ms",
+        "infeas"
     );
     for s in &f.solvers {
         let _ = writeln!(
@@ -579,7 +612,10 @@ fn p100x5_family(quick: bool) -> anyhow::Result<FamilySpec> {
                 objective: ObjectiveKind::Saturating,
             };
             Ok(Case {
-                name: format!("100x5 budget 0.25{} seed {seed}", if seed % 2 == 1 { " cap 15" } else { "" }),
+                name: format!(
+                    "100x5 budget 0.25{} seed {seed}",
+                    if seed % 2 == 1 { " cap 15" } else { "" }
+                ),
                 problem: generate::field(100, 5, 500 + seed, &cfg)?,
                 known: None,
             })
@@ -617,8 +653,8 @@ fn wta_family(cfg: &BenchConfig, notes: &mut Vec<String>) -> anyhow::Result<Opti
             continue;
         }
         let path = cfg.wta_dir.join(format!("wta_{name}.txt"));
-        let problem =
-            instance::load(&path, Format::Wta).with_context(|| format!("instance {}", path.display()))?;
+        let problem = instance::load(&path, Format::Wta)
+            .with_context(|| format!("instance {}", path.display()))?;
         let w = problem.total_weight() - best;
         cases.push(Case {
             name: format!("wta {name}"),
@@ -737,7 +773,9 @@ fn with_ids(pb: &Problem, robot_ids: Vec<u32>, goal_ids: Vec<u32>) -> anyhow::Re
     Ok(Problem::new(ProblemSpec {
         objective: pb.objective_kind(),
         weights: pb.weights().to_vec(),
-        p: (0..n).map(|i| (0..m).map(|j| pb.e(i, j)).collect()).collect(),
+        p: (0..n)
+            .map(|i| (0..m).map(|j| pb.e(i, j)).collect())
+            .collect(),
         cost: Some(
             (0..n)
                 .map(|i| {
@@ -791,8 +829,9 @@ fn sequence(
         }
         Dynamics::Drifting => {
             let base = generate::field(n, m, seed * 10, &cfg)?;
-            let mut p: Vec<Vec<f64>> =
-                (0..n).map(|i| (0..m).map(|j| base.e(i, j)).collect()).collect();
+            let mut p: Vec<Vec<f64>> = (0..n)
+                .map(|i| (0..m).map(|j| base.e(i, j)).collect())
+                .collect();
             let mut cost: Vec<Vec<Option<f64>>> = (0..n)
                 .map(|i| {
                     (0..m)
@@ -831,8 +870,8 @@ fn sequence(
                     gids[j] = next_g;
                     next_g += 1;
                     w[j] = rng.random_range(0.1..1.0) * 2.0;
-                    for i in 0..n {
-                        p[i][j] = rng.random_range(0.1..0.9);
+                    for row in p.iter_mut() {
+                        row[j] = rng.random_range(0.1..0.9);
                     }
                 }
                 out.push(Problem::new(ProblemSpec {
@@ -937,8 +976,21 @@ fn run_sequence(
                 Some(mem) => mem.solve(pb, &opts, &ctx)?,
             };
             let ts = match tight_memory.as_mut() {
-                None => solver::solve(pb, &SolveOptions { seed: epoch as u64, ..tight_opts.clone() })?,
-                Some(mem) => mem.solve(pb, &SolveOptions { seed: epoch as u64, ..tight_opts.clone() }, &ctx)?,
+                None => solver::solve(
+                    pb,
+                    &SolveOptions {
+                        seed: epoch as u64,
+                        ..tight_opts.clone()
+                    },
+                )?,
+                Some(mem) => mem.solve(
+                    pb,
+                    &SolveOptions {
+                        seed: epoch as u64,
+                        ..tight_opts.clone()
+                    },
+                    &ctx,
+                )?,
             };
             if memory.is_none() {
                 cold_final.push(s.objective);
@@ -1006,7 +1058,15 @@ fn run_sequence(
     let _ = writeln!(
         out,
         "  {:<26} {:>9} {:>9} {:>8} {:>6} {:>10} {:>11} {:>11} {:>9}",
-        "solver", "it->tgt md", "it mean", "at start", "never", "ms->tgt md", "final W/cold", "tight W/cold", "win/loss"
+        "solver",
+        "it->tgt md",
+        "it mean",
+        "at start",
+        "never",
+        "ms->tgt md",
+        "final W/cold",
+        "tight W/cold",
+        "win/loss"
     );
     for v in &seq.variants {
         let _ = writeln!(
@@ -1063,7 +1123,11 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
         if spec.exact {
             for case in &spec.cases {
                 let size = exact::tree_size(&case.problem);
-                anyhow::ensure!(size <= exact::EXACT_LIMIT, "{} too large for exact", case.name);
+                anyhow::ensure!(
+                    size <= exact::EXACT_LIMIT,
+                    "{} too large for exact",
+                    case.name
+                );
             }
         }
         run_family(spec, &mut report, &mut out)?;

@@ -567,3 +567,90 @@ pub fn to_json(problem: &Problem) -> Value {
         "goal_ids": problem.goal_ids(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(text: &str) -> String {
+        parse(text, Format::Auto).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn json_round_trip() {
+        let text = r#"{"objective": "additive", "weights": [1, 2.5],
+            "p": [[0.5, 0.25], [0, 1]], "cost": [[1, null], [0.5, 2]], "budget": 2,
+            "capacity": [1, null], "robot_ids": [7, 3], "goal_ids": [10, 11]}"#;
+        let pb = parse(text, Format::Auto).unwrap();
+        assert_eq!(pb.objective_kind(), ObjectiveKind::Additive);
+        assert_eq!((pb.robots(), pb.goals()), (2, 2));
+        assert!(!pb.eligible(0, 1));
+        assert_eq!(pb.capacity(0), 1);
+        assert_eq!(pb.robot_ids(), &[7, 3]);
+        let again = parse(&to_json(&pb).to_string(), Format::Json).unwrap();
+        assert_eq!(again, pb);
+    }
+
+    #[test]
+    fn json_errors_name_the_field() {
+        let e = err(r#"{"weights": [1, 2], "p": [[0.5, 0.5], [0.5]]}"#);
+        assert!(e.starts_with("p[1]: expected 2 entries, found 1"), "{e}");
+        let e = err(r#"{"weights": [1, 2], "p": [[0.5, 0.5], [0.5, 1.5]]}"#);
+        assert!(
+            e.starts_with("p[1][1]: probability 1.5 outside [0, 1]"),
+            "{e}"
+        );
+        let e = err(r#"{"weights": [1, -2], "p": [[0.5, 0.5]]}"#);
+        assert!(e.starts_with("weights[1]:"), "{e}");
+        let e = err(r#"{"weights": [1, 2], "p": [[0.5, "x"]]}"#);
+        assert!(e.starts_with("p[0][1]: expected a number"), "{e}");
+        let e = err("{\"weights\": [1, 2],\n \"p\": [[0.5, NaN]]}");
+        assert!(
+            e.contains("line 2") && e.contains("p[0][1]") && e.contains("NaN"),
+            "{e}"
+        );
+        let e = err(r#"{"weights": [1], "p": [[0.5]], "budgte": 3}"#);
+        assert!(e.starts_with("budgte: unknown field"), "{e}");
+        let e = err(r#"{"weights": [1], "p": [[0.5]]"#);
+        assert!(e.starts_with("malformed JSON at line 1"), "{e}");
+        let e = err(r#"{"p": [[0.5]]}"#);
+        assert!(e.starts_with("weights: missing"), "{e}");
+        let e = err(r#"{"weights": [1], "p": [[0.5]], "capacity": [1.5]}"#);
+        assert!(e.starts_with("capacity[0]:"), "{e}");
+        assert!(err("hello").contains("cannot detect"));
+    }
+
+    #[test]
+    fn wta_expands_uses_into_robots() {
+        let text = "2 3 2\n10\n20\n30\n0 0 0.5\n0 1 0.1\n0 2 0.2\n1 0 0.3\n1 1 0.4\n1 2 0.9\n";
+        let pb = parse(text, Format::Auto).unwrap();
+        assert_eq!((pb.robots(), pb.goals()), (4, 3));
+        assert_eq!(pb.weights(), &[10.0, 20.0, 30.0]);
+        assert_eq!(pb.e(1, 0), 0.5);
+        assert_eq!(pb.e(2, 2), 0.9);
+        assert_eq!(pb.e(3, 1), 0.4);
+        assert_eq!(pb.budget(), None);
+    }
+
+    #[test]
+    fn wta_errors_name_line_and_field() {
+        let e = parse("1 2 1\n5\n6\n0 0 0.5\n0 1 1.5\n", Format::Wta)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("line 5: p[0][1]: probability 1.5"), "{e}");
+        let e = parse("1 2 1\n5\n6\n0 0 0.5\n", Format::Wta)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("p[0][1]: missing"), "{e}");
+        let e = parse("1 2 1\n5\n-6\n", Format::Wta)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("line 3: V[1]"), "{e}");
+        let e = parse("1 2 1\n5\n6\n0 0 nan\n0 1 0.5\n", Format::Wta)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("line 4: p[0][0]"), "{e}");
+        let e = parse("1 2\n", Format::Wta).unwrap_err().to_string();
+        assert!(e.starts_with("line 1: header"), "{e}");
+    }
+}

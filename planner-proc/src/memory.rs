@@ -624,3 +624,160 @@ impl Memory {
             .copied()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::ProblemSpec;
+    use crate::solver::Algorithm;
+
+    fn problem(robot_ids: Vec<u32>, goal_ids: Vec<u32>, p: Vec<Vec<f64>>) -> Problem {
+        let m = goal_ids.len();
+        Problem::new(ProblemSpec {
+            weights: vec![1.0; m],
+            p,
+            robot_ids: Some(robot_ids),
+            goal_ids: Some(goal_ids),
+            ..ProblemSpec::default()
+        })
+        .unwrap()
+    }
+
+    fn opts() -> SolveOptions {
+        SolveOptions {
+            time_limit: None,
+            max_iterations: 5,
+            bound_iterations: 5,
+            ..SolveOptions::default()
+        }
+    }
+
+    #[test]
+    fn recalled_solution_is_mapped_by_ids_not_rows() {
+        let mut mem = Memory::new(MemoryConfig::default()).unwrap();
+        // Robot 10 is good at goal 100, robot 20 at goal 200.
+        let first = problem(
+            vec![10, 20],
+            vec![100, 200],
+            vec![vec![0.9, 0.1], vec![0.1, 0.9]],
+        );
+        let s = mem
+            .solve(&first, &opts(), &EpochContext { epoch: 0 })
+            .unwrap();
+        assert_eq!(s.assignment, vec![Some(0), Some(1)]);
+        // Same robots and goals in other rows and columns, plus a newcomer.
+        let second = problem(
+            vec![20, 30, 10],
+            vec![200, 100],
+            vec![vec![0.9, 0.1], vec![0.5, 0.5], vec![0.1, 0.9]],
+        );
+        let warm = mem.warm_start(0, &second);
+        assert_eq!(warm.assignments[0], vec![Some(0), None, Some(1)]);
+    }
+
+    #[test]
+    fn q_update_follows_the_rule() {
+        let cfg = MemoryConfig {
+            alpha: 0.5,
+            gamma: 0.5,
+            ..MemoryConfig::default()
+        };
+        let mut mem = Memory::new(cfg).unwrap();
+        let pb = problem(vec![1], vec![7], vec![vec![0.8]]);
+        let greedy = SolveOptions {
+            algorithm: Algorithm::Greedy,
+            ..opts()
+        };
+        mem.solve(&pb, &greedy, &EpochContext { epoch: 0 }).unwrap();
+        mem.reward(&EpochOutcome {
+            epoch: 0,
+            prevented_damage: 1.0,
+            per_goal: vec![GoalReward {
+                goal_id: 7,
+                prevented_damage: 1.0,
+            }],
+        })
+        .unwrap();
+        // Not applied yet: the next state is unknown until the next epoch's problem arrives.
+        assert_eq!(mem.q_value(&[7], 1, 7), None);
+        mem.solve(&pb, &greedy, &EpochContext { epoch: 1 }).unwrap();
+        // Q = 0.5 * 0 + 0.5 * (1 + 0.5 * max Q(s', .)) with Q(s', .) not yet known (0).
+        assert_eq!(mem.q_value(&[7], 1, 7), Some(0.5));
+        mem.reward(&EpochOutcome {
+            epoch: 1,
+            prevented_damage: 0.0,
+            per_goal: vec![],
+        })
+        .unwrap();
+        mem.solve(&pb, &greedy, &EpochContext { epoch: 2 }).unwrap();
+        // Q = 0.5 * 0.5 + 0.5 * (0 + 0.5 * 0.5).
+        assert_eq!(mem.q_value(&[7], 1, 7), Some(0.375));
+        assert_eq!(mem.stats().updates, 2);
+    }
+
+    #[test]
+    fn snapshot_round_trips_and_resumes() {
+        let mut mem = Memory::new(MemoryConfig::default()).unwrap();
+        let pb = problem(vec![1, 2], vec![5, 6], vec![vec![0.7, 0.2], vec![0.3, 0.6]]);
+        for epoch in 0..3 {
+            mem.solve(&pb, &opts(), &EpochContext { epoch }).unwrap();
+            mem.reward(&EpochOutcome {
+                epoch,
+                prevented_damage: 1.5,
+                per_goal: vec![],
+            })
+            .unwrap();
+        }
+        let text = mem.to_json().unwrap();
+        let mut restored = Memory::from_json(&text).unwrap();
+        assert_eq!(restored.snapshot(), mem.snapshot());
+        // Both continue identically.
+        let a = mem.solve(&pb, &opts(), &EpochContext { epoch: 3 }).unwrap();
+        let b = restored
+            .solve(&pb, &opts(), &EpochContext { epoch: 3 })
+            .unwrap();
+        assert_eq!(a.assignment, b.assignment);
+        assert_eq!(restored.snapshot(), mem.snapshot());
+        assert!(mem.stats().q_entries > 0);
+    }
+
+    #[test]
+    fn bad_rewards_and_snapshots_are_rejected() {
+        let mut mem = Memory::new(MemoryConfig::default()).unwrap();
+        let err = mem
+            .reward(&EpochOutcome {
+                epoch: 9,
+                prevented_damage: 1.0,
+                per_goal: vec![],
+            })
+            .unwrap_err();
+        assert_eq!(err, MemoryError::UnknownEpoch(9));
+        let pb = problem(vec![1], vec![2], vec![vec![0.5]]);
+        mem.solve(&pb, &opts(), &EpochContext { epoch: 0 }).unwrap();
+        let err = mem
+            .reward(&EpochOutcome {
+                epoch: 0,
+                prevented_damage: 1.0,
+                per_goal: vec![GoalReward {
+                    goal_id: 2,
+                    prevented_damage: f64::NAN,
+                }],
+            })
+            .unwrap_err();
+        assert!(
+            err.to_string().contains("per_goal[0].prevented_damage"),
+            "{err}"
+        );
+        assert!(Memory::from_json("{").is_err());
+        let mut snap = mem.snapshot();
+        snap.version = 99;
+        assert!(Memory::restore(snap).is_err());
+        assert!(
+            Memory::new(MemoryConfig {
+                alpha: 0.0,
+                ..MemoryConfig::default()
+            })
+            .is_err()
+        );
+    }
+}

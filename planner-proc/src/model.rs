@@ -808,3 +808,207 @@ impl<'a> Evaluator<'a> {
         self.recompute();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A small problem from raw proptest data; some probabilities are exactly 0 or 1.
+    fn problem_from(
+        n: usize,
+        m: usize,
+        raw: &[f64],
+        objective: ObjectiveKind,
+        budget: Option<f64>,
+    ) -> Problem {
+        let p = (0..n)
+            .map(|i| {
+                (0..m)
+                    .map(|j| {
+                        let v = raw[(i * m + j) % raw.len()];
+                        if v < 0.1 {
+                            0.0
+                        } else if v > 0.9 {
+                            1.0
+                        } else {
+                            v
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let cost = (0..n)
+            .map(|i| {
+                (0..m)
+                    .map(|j| {
+                        let v = raw[(i * m + j + 7) % raw.len()];
+                        (v > 0.15).then_some(v)
+                    })
+                    .collect()
+            })
+            .collect();
+        Problem::new(ProblemSpec {
+            objective,
+            weights: (0..m).map(|j| 0.5 + raw[j % raw.len()]).collect(),
+            p,
+            cost: Some(cost),
+            budget,
+            capacity: Some((0..m).map(|j| Some(1 + (j as u32 % 3))).collect()),
+            robot_ids: None,
+            goal_ids: None,
+        })
+        .unwrap()
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 200,
+            rng_algorithm: proptest::test_runner::RngAlgorithm::ChaCha,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed),
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        })]
+
+        /// Incremental evaluation agrees with the naive formula after every move and swap, and
+        /// predicted deltas equal the realised change.
+        #[test]
+        fn incremental_matches_naive(
+            n in 1usize..7,
+            m in 1usize..5,
+            raw in proptest::collection::vec(0.0f64..1.0, 40),
+            additive in any::<bool>(),
+            ops in proptest::collection::vec((0usize..7, 0usize..6, any::<bool>(), 0usize..7), 1..40),
+        ) {
+            let objective = if additive { ObjectiveKind::Additive } else { ObjectiveKind::Saturating };
+            let pb = problem_from(n, m, &raw, objective, None);
+            let mut ev = Evaluator::new(&pb);
+            for (i, j, swap, k) in ops {
+                let i = i % n;
+                if swap {
+                    let k = k % n;
+                    let predicted = ev.delta_swap(i, k);
+                    let predicted_cost = ev.cost_delta_swap(i, k);
+                    if !ev.swap_feasible(i, k) { continue; }
+                    let (before, cost_before) = (ev.value(), ev.cost());
+                    ev.apply_swap(i, k);
+                    prop_assert!(close(ev.value() - before, predicted), "swap delta");
+                    prop_assert!(close(ev.cost() - cost_before, predicted_cost));
+                } else {
+                    let to = (j < m && pb.cost(i, j).is_finite()).then_some(j);
+                    let predicted = ev.delta_move(i, to);
+                    let before = ev.value();
+                    ev.apply_move(i, to);
+                    prop_assert!(close(ev.value() - before, predicted), "move delta");
+                }
+                let a = ev.assignment();
+                prop_assert!(close(ev.value(), pb.objective(&a)), "{} vs {}", ev.value(), pb.objective(&a));
+                prop_assert!(close(ev.cost(), pb.assignment_cost(&a)));
+                let mut fresh = ev.clone();
+                fresh.recompute();
+                prop_assert!(close(fresh.value(), ev.value()));
+            }
+        }
+
+        /// The naive formula itself: W_sat <= W_add, both within [0, Σw].
+        #[test]
+        fn saturating_below_additive(
+            n in 1usize..7,
+            m in 1usize..5,
+            raw in proptest::collection::vec(0.0f64..1.0, 40),
+            picks in proptest::collection::vec(0usize..6, 7),
+        ) {
+            let sat = problem_from(n, m, &raw, ObjectiveKind::Saturating, None);
+            let add = problem_from(n, m, &raw, ObjectiveKind::Additive, None);
+            let a: Vec<Option<usize>> = (0..n).map(|i| (picks[i] < m).then_some(picks[i])).collect();
+            let (ws, wa) = (sat.objective(&a), add.objective(&a));
+            prop_assert!(ws <= wa + 1e-12);
+            prop_assert!(ws >= 0.0 && wa <= sat.total_weight() + 1e-12);
+        }
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let base = ProblemSpec {
+            weights: vec![1.0, 2.0],
+            p: vec![vec![0.5, 0.5], vec![0.2, 0.3]],
+            ..ProblemSpec::default()
+        };
+        let mut s = base.clone();
+        s.p[1] = vec![0.1];
+        let e = Problem::new(s).unwrap_err().to_string();
+        assert!(e.contains("p[1]") && e.contains("expected 2"), "{e}");
+        let mut s = base.clone();
+        s.p[1][0] = 1.5;
+        assert!(
+            Problem::new(s)
+                .unwrap_err()
+                .to_string()
+                .starts_with("p[1][0]:")
+        );
+        let mut s = base.clone();
+        s.p[0][1] = f64::NAN;
+        assert!(
+            Problem::new(s)
+                .unwrap_err()
+                .to_string()
+                .starts_with("p[0][1]:")
+        );
+        let mut s = base.clone();
+        s.weights[1] = -1.0;
+        assert!(
+            Problem::new(s)
+                .unwrap_err()
+                .to_string()
+                .starts_with("weights[1]:")
+        );
+        let mut s = base.clone();
+        s.cost = Some(vec![vec![Some(1.0), None], vec![Some(-0.5), Some(1.0)]]);
+        assert!(
+            Problem::new(s)
+                .unwrap_err()
+                .to_string()
+                .starts_with("cost[1][0]:")
+        );
+        let mut s = base.clone();
+        s.budget = Some(f64::INFINITY);
+        assert!(
+            Problem::new(s)
+                .unwrap_err()
+                .to_string()
+                .starts_with("budget:")
+        );
+        let mut s = base;
+        s.robot_ids = Some(vec![4, 4]);
+        assert!(
+            Problem::new(s)
+                .unwrap_err()
+                .to_string()
+                .starts_with("robot_ids[1]:")
+        );
+    }
+
+    #[test]
+    fn certain_removal_is_handled() {
+        // e = 1 has log(0) = -inf; the kill count keeps the evaluator exact.
+        let pb = Problem::new(ProblemSpec {
+            weights: vec![2.0],
+            p: vec![vec![1.0], vec![0.5], vec![1.0]],
+            ..ProblemSpec::default()
+        })
+        .unwrap();
+        let mut ev = Evaluator::new(&pb);
+        ev.apply_move(0, Some(0));
+        ev.apply_move(1, Some(0));
+        ev.apply_move(2, Some(0));
+        assert_eq!(ev.value(), 2.0);
+        ev.apply_move(0, None);
+        assert_eq!(ev.value(), 2.0);
+        ev.apply_move(2, None);
+        assert!((ev.value() - 1.0).abs() < 1e-15);
+    }
+}

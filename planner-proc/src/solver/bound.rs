@@ -3,9 +3,9 @@
 //! - Closed forms: `Σw`; per goal, every eligible robot at once (the `u_j` best when capacity
 //!   binds); and the union bound `W(a) <= Σ_i w_{a_i} e_{i a_i}`, maximised exactly under the
 //!   budget as the LP of a multiple-choice knapsack.
-//! - The concave relaxation, solved by Frank-Wolfe: `F(x) = Σ_j min(cap_j, f_j(x))` with
-//!   `f_j = w_j (1 - exp(Σ_i x_ij ln(1 - e_ij)))` (saturating) or `w_j min(1, Σ_i e_ij x_ij)`
-//!   (additive) over `x >= 0`, `Σ_j x_ij <= 1`, `Σ c_ij x_ij <= C_des`. `F` is concave and equals
+//! - The concave relaxation, solved by Frank-Wolfe:
+//!   `F(x) = Σ_j min(cap_j, w_j (1 - exp(Σ_i x_ij ln(1 - e_ij))), w_j min(1, Σ_i e_ij x_ij))`
+//!   (the log-survival piece only for the saturating objective) over `x >= 0`, `Σ_j x_ij <= 1`, `Σ c_ij x_ij <= C_des`. `F` is concave and equals
 //!   `W` at every feasible 0/1 point, so for any `x` and supergradient `g`,
 //!   `F(x) + max_{y in P} g·(y - x)` bounds `W*` (the Frank-Wolfe dual gap). Capacities enter only
 //!   through `cap_j`, so the relaxation stays a valid, if looser, bound with them.
@@ -49,6 +49,9 @@ fn goal_caps(pb: &Problem) -> Vec<f64> {
         })
         .collect()
 }
+
+/// A robot's place on its hull: the vertex reached and the fraction toward the next one.
+type Position = (Option<u32>, Option<(u32, f64)>);
 
 /// One extreme point of the relaxed polytope: `(robot, goal, weight)` entries.
 type Sparse = Vec<(usize, usize, f64)>;
@@ -179,7 +182,7 @@ impl Oracle {
         let mut left = budget;
         let mut value = 0.0;
         // Final (vertex, fraction toward the next vertex) per robot.
-        let mut at: Vec<(Option<u32>, Option<(u32, f64)>)> = vec![(None, None); pb.robots()];
+        let mut at: Vec<Position> = vec![(None, None); pb.robots()];
         for s in &self.steps {
             if at[s.robot].0 != s.from || at[s.robot].1.is_some() {
                 continue;
@@ -208,6 +211,130 @@ impl Oracle {
     }
 }
 
+/// Slots per goal in the slot relaxation; the last one takes any number of robots.
+const SLOTS: usize = 3;
+
+/// The slot bound. Order the robots on a goal by decreasing `e`; the k-th one adds
+/// `w_j S_{k-1} e_ij <= w_j e_ij (1 - e_ij)^(k-1)` because each earlier robot has
+/// `1 - e <= 1 - e_ij` (saturating; additive: `w_j e_ij`, at most `w_j` in total). So `W(a)` is at
+/// most a matching of robots to slots `(j, k)` with these values, the last slot of a goal open to
+/// any number of robots, under the budget. Its Lagrangian dual (slot prices `π`, budget price
+/// `λ`) is minimised by subgradient steps; every dual value is a valid bound.
+fn slot_bound(pb: &Problem, iterations: u32, target: f64, deadline: Option<Instant>) -> f64 {
+    let (n, m) = (pb.robots(), pb.goals());
+    let sat = pb.objective_kind() == ObjectiveKind::Saturating;
+    // Slot capacities per goal: SLOTS-1 single slots, then the rest (or fewer under capacity).
+    let slot_cap: Vec<[f64; SLOTS]> = (0..m)
+        .map(|j| {
+            let u = (pb.capacity(j) as usize).min(n) as f64;
+            let mut c = [0.0; SLOTS];
+            for (k, ck) in c.iter_mut().enumerate() {
+                *ck = if k + 1 < SLOTS {
+                    if (k as f64) < u { 1.0 } else { 0.0 }
+                } else {
+                    (u - (SLOTS - 1) as f64).max(0.0)
+                };
+            }
+            c
+        })
+        .collect();
+    let unlimited = |j: usize| pb.capacity(j) as usize >= n;
+    let value = |i: usize, j: usize, k: usize| -> f64 {
+        let e = pb.e(i, j);
+        let w = pb.weights()[j];
+        if sat {
+            w * e * (1.0 - e).powi(k as i32)
+        } else {
+            w * e
+        }
+    };
+    let mut price = vec![[0.0f64; SLOTS]; m];
+    let mut lambda = 0.0f64;
+    let budget = pb.budget();
+    let mut best = f64::INFINITY;
+    let mut step_scale = 1.0;
+    let mut since_best = 0;
+    let mut count = vec![[0.0f64; SLOTS]; m];
+    for it in 0..iterations {
+        if it > 0 && deadline.is_some_and(|d| Instant::now() >= d) {
+            break;
+        }
+        for c in count.iter_mut() {
+            *c = [0.0; SLOTS];
+        }
+        let mut dual = lambda * budget.unwrap_or(0.0);
+        for j in 0..m {
+            for k in 0..SLOTS {
+                if k + 1 < SLOTS || !unlimited(j) {
+                    dual += price[j][k] * slot_cap[j][k];
+                }
+            }
+        }
+        let mut spent = 0.0;
+        for i in 0..n {
+            let mut pick: Option<(f64, usize, usize)> = None;
+            for &j in pb.candidates(i) {
+                let j = j as usize;
+                let c = pb.cost(i, j);
+                for k in 0..SLOTS {
+                    if slot_cap[j][k] <= 0.0 {
+                        continue;
+                    }
+                    let v = value(i, j, k) - price[j][k] - lambda * c;
+                    if v > 0.0 && pick.is_none_or(|p| v > p.0) {
+                        pick = Some((v, j, k));
+                    }
+                }
+            }
+            if let Some((v, j, k)) = pick {
+                dual += v;
+                count[j][k] += 1.0;
+                spent += pb.cost(i, j);
+            }
+        }
+        if !best.is_finite() || dual < best - 1e-12 * best.abs() {
+            best = dual;
+            since_best = 0;
+        } else {
+            since_best += 1;
+            if since_best >= 10 {
+                step_scale *= 0.5;
+                since_best = 0;
+            }
+        }
+        // Subgradient of the dual: capacity minus use per priced slot, budget minus spend.
+        let mut norm = 0.0;
+        for j in 0..m {
+            for k in 0..SLOTS {
+                if slot_cap[j][k] > 0.0 && (k + 1 < SLOTS || !unlimited(j)) {
+                    let g = slot_cap[j][k] - count[j][k];
+                    norm += g * g;
+                }
+            }
+        }
+        let gl = budget.map(|b| b - spent);
+        if let Some(g) = gl {
+            norm += g * g;
+        }
+        if norm <= 0.0 {
+            break;
+        }
+        let step = step_scale * (dual - target).max(1e-9 * dual.abs()) / norm;
+        for j in 0..m {
+            for k in 0..SLOTS {
+                if slot_cap[j][k] > 0.0 && (k + 1 < SLOTS || !unlimited(j)) {
+                    let g = slot_cap[j][k] - count[j][k];
+                    price[j][k] = (price[j][k] - step * g).max(0.0);
+                }
+            }
+        }
+        if let Some(g) = gl {
+            lambda = (lambda - step * g).max(0.0);
+        }
+    }
+    best
+}
+
 /// The best bound within `fw_iterations` Frank-Wolfe steps and the deadline (at least one step
 /// runs when `fw_iterations > 0`).
 pub fn upper_bound(pb: &Problem, fw_iterations: u32, deadline: Option<Instant>) -> Bound {
@@ -231,42 +358,41 @@ pub fn upper_bound(pb: &Problem, fw_iterations: u32, deadline: Option<Instant>) 
 
     let sat = pb.objective_kind() == ObjectiveKind::Saturating;
     let clamped = (0..n * m).any(|k| pb.e(k / m, k % m) > E_MAX);
-    // Per-pair coefficient of the goal state: -ln(1-e) (saturating) or e (additive).
-    let coef: Vec<f64> = (0..n * m)
-        .map(|k| {
-            let e = pb.e(k / m, k % m);
-            if sat { -(1.0 - e.min(E_MAX)).ln() } else { e }
-        })
+    // Two linear goal states: L_j = Σ x (-ln(1-e)) and S_j = Σ x e. The goal's relaxed value is
+    // the least of its cap, the log-survival piece (saturating) and the linear piece; a minimum
+    // of concave functions is concave, and at 0/1 points it equals the goal's W (the linear
+    // piece is never below the saturating value, and exact for a lone robot).
+    let log_coef: Vec<f64> = (0..n * m)
+        .map(|k| -(1.0 - pb.e(k / m, k % m).min(E_MAX)).ln())
         .collect();
+    let lin_coef: Vec<f64> = (0..n * m).map(|k| pb.e(k / m, k % m)).collect();
     let w = pb.weights();
-    // Goal value and its derivative with respect to the state A_j (sum of coef x).
-    let value_of = |j: usize, a: f64| -> f64 {
-        let f = if sat {
-            w[j] * (1.0 - (-a).exp())
-        } else {
-            w[j] * a.min(1.0)
-        };
-        f.min(caps[j])
+    // Active piece of goal j: 0 = cap, 1 = log-survival, 2 = linear.
+    let piece = |j: usize, l: f64, sl: f64| -> (f64, u8) {
+        let lin = w[j] * sl.min(1.0);
+        let mut best = (caps[j], 0u8);
+        if sat {
+            let v = w[j] * (1.0 - (-l).exp());
+            if v < best.0 {
+                best = (v, 1);
+            }
+        }
+        if lin < best.0 {
+            best = (lin, 2);
+        }
+        best
     };
-    let slope_of = |j: usize, a: f64| -> f64 {
-        let f = if sat {
-            w[j] * (1.0 - (-a).exp())
-        } else {
-            w[j] * a.min(1.0)
-        };
-        if f >= caps[j] {
-            0.0
-        } else if sat {
-            w[j] * (-a).exp()
-        } else if a < 1.0 {
-            w[j]
-        } else {
-            0.0
+    // Derivative of goal j's value along (dl, ds) at state (l, sl), using the active piece.
+    let slope = |j: usize, l: f64, sl: f64, dl: f64, ds: f64| -> f64 {
+        match piece(j, l, sl).1 {
+            1 => w[j] * (-l).exp() * dl,
+            2 if sl < 1.0 => w[j] * ds,
+            _ => 0.0,
         }
     };
     let mut x = vec![0.0f64; n * m];
-    let mut a = vec![0.0f64; m];
-    let mut a_s = vec![0.0f64; m];
+    let (mut al, mut asl) = (vec![0.0f64; m], vec![0.0f64; m]);
+    let (mut sl_s, mut ss_s) = (vec![0.0f64; m], vec![0.0f64; m]);
     let mut g = vec![0.0f64; n * m];
     let mut iterations = 0;
     let mut fw_best = f64::INFINITY;
@@ -275,26 +401,48 @@ pub fn upper_bound(pb: &Problem, fw_iterations: u32, deadline: Option<Instant>) 
             break;
         }
         iterations += 1;
-        let f: f64 = (0..m).map(|j| value_of(j, a[j])).sum();
-        let slopes: Vec<f64> = (0..m).map(|j| slope_of(j, a[j])).collect();
+        let mut f = 0.0;
+        let mut active = vec![(0u8, 0.0f64); m];
+        for j in 0..m {
+            let (v, p) = piece(j, al[j], asl[j]);
+            f += v;
+            active[j] = (
+                p,
+                match p {
+                    1 => w[j] * (-al[j]).exp(),
+                    2 if asl[j] < 1.0 => w[j],
+                    _ => 0.0,
+                },
+            );
+        }
         let mut gx = 0.0;
         for i in 0..n {
             for &j in pb.candidates(i) {
                 let k = i * m + j as usize;
-                g[k] = slopes[j as usize] * coef[k];
+                let (p, d) = active[j as usize];
+                g[k] = match p {
+                    1 => d * log_coef[k],
+                    2 => d * lin_coef[k],
+                    _ => 0.0,
+                };
                 gx += g[k] * x[k];
             }
         }
         let gs = oracle.maximise(pb, &g, &mut s);
         fw_best = fw_best.min(f + (gs - gx).max(0.0));
-        // Exact line search on the concave segment x + t (s - x).
-        a_s.fill(0.0);
+        // Line search on the concave segment x + t (s - x): bisection on the derivative.
+        sl_s.fill(0.0);
+        ss_s.fill(0.0);
         for &(i, j, v) in &s {
-            a_s[j] += v * coef[i * m + j];
+            sl_s[j] += v * log_coef[i * m + j];
+            ss_s[j] += v * lin_coef[i * m + j];
         }
         let deriv = |t: f64| -> f64 {
             (0..m)
-                .map(|j| slope_of(j, a[j] + t * (a_s[j] - a[j])) * (a_s[j] - a[j]))
+                .map(|j| {
+                    let (dl, ds) = (sl_s[j] - al[j], ss_s[j] - asl[j]);
+                    slope(j, al[j] + t * dl, asl[j] + t * ds, dl, ds)
+                })
                 .sum()
         };
         let t = if deriv(1.0) >= 0.0 {
@@ -321,9 +469,19 @@ pub fn upper_bound(pb: &Problem, fw_iterations: u32, deadline: Option<Instant>) 
             x[i * m + j] += t * v;
         }
         for j in 0..m {
-            a[j] += t * (a_s[j] - a[j]);
+            al[j] += t * (sl_s[j] - al[j]);
+            asl[j] += t * (ss_s[j] - asl[j]);
         }
     }
+    // The slot dual needs a target for its step length: any feasible W works; the greedy's is
+    // cheap and close.
+    let target = crate::solver::greedy::best_greedy(pb).0.value();
+    best = best.min(slot_bound(
+        pb,
+        fw_iterations.saturating_mul(3),
+        target,
+        deadline,
+    ));
     if fw_best.is_finite() {
         // Clamping e below 1 lowers f by at most n·1e-9 per unit of weight.
         let slack = if clamped && sat {

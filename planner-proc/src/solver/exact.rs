@@ -42,7 +42,7 @@ fn best_gain(ev: &Evaluator<'_>, i: usize) -> f64 {
 impl Search<'_> {
     fn dfs(&mut self, ev: &mut Evaluator<'_>, depth: usize) {
         self.nodes += 1;
-        if self.nodes % 4096 == 0 && self.clock.expired() {
+        if self.nodes.is_multiple_of(4096) && self.clock.expired() {
             self.timed_out = true;
         }
         if self.timed_out {

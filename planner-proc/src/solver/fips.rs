@@ -95,7 +95,7 @@ impl Layout {
 /// Von Neumann neighbours on a `rows x cols` torus (without self), or a ring if `size` is prime.
 fn neighbourhoods(size: usize) -> Vec<Vec<usize>> {
     let mut rows = (size as f64).sqrt() as usize;
-    while rows > 1 && size % rows != 0 {
+    while rows > 1 && !size.is_multiple_of(rows) {
         rows -= 1;
     }
     let cols = size / rows.max(1);
@@ -280,13 +280,19 @@ pub(crate) fn run(
     let mut iteration = 0u64;
     let mut last_improvement = 0u64;
     let mut proved = swarm.best_value >= proved_at;
-    let kicks_per_iteration = 2;
+    // Split the work about evenly between the swarm and the iterated local search: a swarm
+    // step costs about size·dim·|N| key updates, a kick about one descent pass (n·candidates
+    // moves plus n²/2 swaps). Deterministic, so a fixed seed and iteration budget replay.
+    let kicks_per_iteration = {
+        let swarm_work = (size * dim * 4) as f64;
+        let kick_work = (dim + n * n / 2) as f64;
+        (swarm_work / kick_work).round().clamp(1.0, 50.0) as usize
+    };
 
     while !proved && iteration < opts.max_iterations && !clock.expired() {
         iteration += 1;
         let mut improved = false;
-        for p in 0..size {
-            let hood = &hoods[p];
+        for (p, hood) in hoods.iter().enumerate() {
             let coef = PHI / hood.len() as f64;
             // Take p's position out; its neighbours (never p itself) stay readable.
             let mut x = std::mem::take(&mut swarm.particles[p].x);

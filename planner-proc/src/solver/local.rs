@@ -326,7 +326,7 @@ impl Ils {
         let use_assignment = pb.budget().is_none() && rng.random_bool(0.3);
         let kind = rng.random_range(0..3u32);
         if use_assignment {
-            let limit = rng.random_range(n.min(pb.goals()).min(8).max(1)..=n.min(pb.goals() + 8));
+            let limit = rng.random_range(n.min(pb.goals()).clamp(1, 8)..=n.min(pb.goals() + 8));
             let robots = distinct_goal_robots(ev, rng, limit);
             reassign_optimally(ev, &robots);
         } else {
@@ -347,7 +347,11 @@ impl Ils {
             }
             // Alternate the refill ranking so that the refill does not always rebuild the same
             // greedy shape.
-            let rank = if kind == 1 { Rank::Gain } else { repair::refill_rank(ev) };
+            let rank = if kind == 1 {
+                Rank::Gain
+            } else {
+                repair::refill_rank(ev)
+            };
             repair::repair_with(ev, rank);
         }
         descend(ev, clock);
@@ -370,7 +374,11 @@ impl Ils {
         }
         // Non-worsening moves are accepted; slightly worse ones now and then, so that the
         // search can leave a basin (it returns to the best periodically).
-        let slack = if rng.random_bool(0.1) { 1e-3 * self.best_value.abs() } else { 0.0 };
+        let slack = if rng.random_bool(0.1) {
+            1e-3 * self.best_value.abs()
+        } else {
+            0.0
+        };
         if value >= self.current_value - eps - slack && ev.feasible() {
             self.current.copy_from_slice(ev.raw_assignment());
             self.current_value = value;

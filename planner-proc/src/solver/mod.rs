@@ -7,6 +7,8 @@ pub mod fips;
 pub mod greedy;
 pub(crate) mod local;
 pub(crate) mod repair;
+#[cfg(test)]
+mod tests;
 
 use crate::model::{Evaluator, Problem};
 use serde::{Deserialize, Serialize};
