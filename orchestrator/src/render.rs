@@ -14,7 +14,7 @@ const LONG_SIDE_PX: f64 = 1000.0;
 const MARGIN_PX: f64 = 24.0;
 
 const ROBOT_COLOURS: [&str; 6] = [
-    "#1b9e77", "#7570b3", "#e7298a", "#66a61e", "#a6761d", "#17becf",
+    "#17becf", "#7570b3", "#e7298a", "#66a61e", "#a6761d", "#555555",
 ];
 const FIRE_COLOURS: [&str; 5] = ["#ff7f00", "#e31a1c", "#9e0142", "#fdae61", "#d95f02"];
 const OBSTACLE_COLOUR: &str = "#1f3fff";
@@ -236,4 +236,69 @@ fn escape(text: &str) -> String {
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use crate::world::RobotCommand;
+
+    fn paper_world() -> World {
+        World::new(&Scenario::paper().unwrap())
+    }
+
+    #[test]
+    fn svg_shows_the_arena_walls_fires_and_robots() {
+        let mut w = paper_world();
+        w.mark_lost(3);
+        let svg = svg_with_targets(&w, "paper <initial>", &[(0, Point::new(80.0, 68.0))]);
+        assert!(svg.starts_with("<svg "));
+        assert!(svg.trim_end().ends_with("</svg>"));
+        assert!(svg.contains("<title>paper &lt;initial&gt;</title>"));
+        // One blue line per wall, a circle per fire and per robot, a cross for the lost one,
+        // one target line.
+        assert_eq!(
+            svg.matches(&format!("stroke=\"{OBSTACLE_COLOUR}\""))
+                .count(),
+            1
+        );
+        let circles = svg.matches("<circle").count();
+        assert_eq!(circles, 5 + 100);
+        assert_eq!(svg.matches("<path").count(), 1);
+        assert_eq!(svg.matches("stroke-opacity=\"0.45\"").count(), 1);
+    }
+
+    #[test]
+    fn extinguished_fires_are_drawn_faint() {
+        // The unit world: one robot next to one fire it puts out in 4 ticks.
+        let scenario = Scenario::from_toml(crate::world::tests::UNIT, "unit.toml").unwrap();
+        let mut w = World::new(&scenario);
+        assert_eq!(svg(&w, "t").matches("stroke-dasharray").count(), 0);
+        for _ in 0..4 {
+            w.step(&[RobotCommand {
+                robot: 0,
+                velocity: Point::default(),
+                suppress: Some(0),
+            }]);
+        }
+        assert!(!w.fires()[0].is_burning());
+        assert_eq!(svg(&w, "t").matches("stroke-dasharray").count(), 1);
+    }
+
+    #[test]
+    fn png_renders_at_the_svg_size() {
+        let w = paper_world();
+        let png = png(&svg(&w, "paper")).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        // IHDR: width and height, big-endian, at bytes 16..24.
+        let width = u32::from_be_bytes([png[16], png[17], png[18], png[19]]);
+        let height = u32::from_be_bytes([png[20], png[21], png[22], png[23]]);
+        assert_eq!((width, height), (1048, 848));
+        assert!(matches!(png_err("<svg"), RenderError::Parse(_)));
+    }
+
+    fn png_err(s: &str) -> RenderError {
+        png(s).unwrap_err()
+    }
 }

@@ -259,6 +259,29 @@ pub struct Planning {
     pub objective: Objective,
 }
 
+/// Fixed sizes of the runtime's messages that a scenario must fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Capacity {
+    /// Robots.
+    pub robots: usize,
+    /// Walls (obstacle segments).
+    pub obstacles: usize,
+    /// Robot types.
+    pub robot_types: usize,
+    /// Fire types.
+    pub fire_types: usize,
+}
+
+impl Capacity {
+    /// No limit on anything.
+    pub const UNLIMITED: Self = Self {
+        robots: usize::MAX,
+        obstacles: usize::MAX,
+        robot_types: usize::MAX,
+        fire_types: usize::MAX,
+    };
+}
+
 /// A validated scenario. Built only by parsing (`from_toml`, `from_path`, `paper`) or by
 /// `with_overrides`, so every value in it has been checked.
 #[derive(Debug, Clone, PartialEq)]
@@ -341,12 +364,50 @@ impl Scenario {
 
     /// Checks the limits of the runtime: the bus holds at most `max_robots` robots.
     pub fn validate(&self, max_robots: usize) -> Result<(), ScenarioError> {
+        self.validate_capacity(&Capacity {
+            robots: max_robots,
+            ..Capacity::UNLIMITED
+        })
+    }
+
+    /// Checks every fixed size of the runtime's messages (robots, walls, robot types, fire
+    /// types); the error names the first entry that does not fit.
+    pub fn validate_capacity(&self, capacity: &Capacity) -> Result<(), ScenarioError> {
+        let root = FieldPath::root();
         let n = usize::try_from(self.fleet.count).unwrap_or(usize::MAX);
-        if n > max_robots {
+        if n > capacity.robots {
             return Err(self.error(Invalid::new(
-                FieldPath::root().key("robots").key("count"),
-                format!("{n} robots exceed the bus maximum of {max_robots}"),
+                root.key("robots").key("count"),
+                format!("{n} robots exceed the bus maximum of {}", capacity.robots),
             )));
+        }
+        let lists = [
+            (
+                root.key("obstacles"),
+                self.obstacles.len(),
+                capacity.obstacles,
+                "walls",
+            ),
+            (
+                root.key("robots").key("types"),
+                self.fleet.types.len(),
+                capacity.robot_types,
+                "robot types",
+            ),
+            (
+                root.key("fire_types"),
+                self.fire_types.len(),
+                capacity.fire_types,
+                "fire types",
+            ),
+        ];
+        for (path, len, max, what) in lists {
+            if len > max {
+                return Err(self.error(Invalid::new(
+                    path.at(max),
+                    format!("{len} {what} exceed the bus maximum of {max}"),
+                )));
+            }
         }
         Ok(())
     }
@@ -735,7 +796,12 @@ fn parse_raw(text: &str, origin: &str) -> Result<RawScenario, ScenarioError> {
     let tree = DeValue::Table(doc.get_ref().clone());
     RawScenario::deserialize(toml::de::Deserializer::from(doc)).map_err(|e| {
         let span = e.span().unwrap_or(0..0);
-        let mut field = path_at(&tree, span.start, &FieldPath::root()).unwrap_or_default();
+        // An empty span is the document itself (e.g. a missing top-level field).
+        let mut field = if span.is_empty() {
+            FieldPath::root()
+        } else {
+            path_at(&tree, span.start, &FieldPath::root()).unwrap_or_default()
+        };
         let mut reason = e.message().trim().to_owned();
         // serde reports a missing field at the table lacking it: name the field itself.
         if let Some(name) = reason
@@ -1201,4 +1267,598 @@ fn apportion(weights: &[f64], total: u32) -> Vec<u32> {
         counts[i] += 1;
     }
     counts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = r#"name = "t"
+seed = 1
+ticks = 100
+dt = 0.5
+
+[arena]
+width = 50.0
+height = 40.0
+
+[[obstacles]]
+from = [25.0, 5.0]
+to = [25.0, 35.0]
+
+[robots]
+count = 4
+spawn = { min = [2.0, 2.0], max = [10.0, 38.0] }
+
+[[robots.types]]
+name = "a"
+count = 3
+radius = 0.4
+speed = 1.0
+sensor_range = 20.0
+suppression_range = 2.0
+battery = 100.0
+drain_per_metre = 1.0
+drain_per_suppression = 0.1
+quality = { grass = 0.8, oil = 0.2 }
+prior = { grass = 0.5, oil = 0.5 }
+
+[[robots.types]]
+name = "b"
+count = 1
+radius = 0.4
+speed = 1.0
+sensor_range = 20.0
+suppression_range = 2.0
+battery = 100.0
+drain_per_metre = 1.0
+drain_per_suppression = 0.1
+quality = { grass = 0.3, oil = 0.9 }
+prior = { grass = 0.5, oil = 0.5 }
+
+[[fire_types]]
+name = "grass"
+danger = 0.3
+radius = 4.0
+growth = 0.02
+growth_noise = 0.01
+initial_intensity = [0.3, 0.5]
+
+[[fire_types]]
+name = "oil"
+danger = 0.9
+radius = 3.0
+growth = 0.01
+growth_noise = 0.0
+arrival_rate = 0.001
+initial_intensity = [0.3, 0.5]
+crews = 3
+
+[[fires]]
+at = [40.0, 20.0]
+type = "oil"
+intensity = 0.5
+
+[[fires]]
+tick = 5
+at = [10.0, 20.0]
+type = "grass"
+intensity = 0.5
+
+[suppression]
+step = 0.01
+out_below = 0.02
+
+[planning]
+epoch_ticks = 10
+budget = 50.0
+objective = "saturating"
+"#;
+
+    fn edit(from: &str, to: &str) -> String {
+        assert!(BASE.contains(from), "{from}");
+        BASE.replacen(from, to, 1)
+    }
+
+    /// 1-based line of the first occurrence of `needle` in `text`.
+    fn line_of(text: &str, needle: &str) -> usize {
+        let at = text.find(needle).unwrap();
+        text[..at].matches('\n').count() + 1
+    }
+
+    fn err(text: &str) -> ScenarioError {
+        Scenario::from_toml(text, "x.toml").unwrap_err()
+    }
+
+    /// The error names `field`, on the line where `needle` is written.
+    fn assert_at(e: &ScenarioError, field: &str, text: &str, needle: &str, reason: &str) {
+        assert_eq!(e.field(), Some(field), "{e}");
+        let loc = e.location().unwrap_or_else(|| panic!("no location: {e}"));
+        assert_eq!(loc.line, line_of(text, needle), "{e}");
+        let shown = e.to_string();
+        assert!(
+            shown.starts_with(&format!(
+                "x.toml:{}:{}: field `{field}`: ",
+                loc.line, loc.column
+            )),
+            "{shown}"
+        );
+        assert!(shown.contains(reason), "{shown} lacks {reason:?}");
+    }
+
+    #[test]
+    fn the_base_scenario_is_valid_and_read_right() {
+        let s = Scenario::from_toml(BASE, "x.toml").unwrap();
+        assert_eq!(s.name(), "t");
+        assert_eq!((s.seed(), s.ticks(), s.dt()), (1, 100, 0.5));
+        assert_eq!(
+            s.arena(),
+            Arena {
+                width: 50.0,
+                height: 40.0
+            }
+        );
+        assert_eq!(s.obstacles().len(), 1);
+        assert_eq!(s.fleet().count, 4);
+        assert_eq!(s.fleet().types[0].count, 3);
+        assert_eq!(s.fleet().types[1].quality, vec![0.3, 0.9]);
+        assert_eq!(s.fleet().types[0].prior, vec![0.5, 0.5]);
+        assert_eq!(s.fleet().type_of(2), Some(0));
+        assert_eq!(s.fleet().type_of(3), Some(1));
+        assert_eq!(s.fleet().type_of(4), None);
+        assert_eq!(s.fire_types()[1].crews, Some(3));
+        assert_eq!(s.fire_types()[0].crews, None);
+        assert_eq!(s.fire_types()[0].arrival_rate, 0.0);
+        assert_eq!(s.fire_type_index("oil"), Some(1));
+        assert_eq!(s.scheduled_fires()[1].tick, 5);
+        assert_eq!(s.scheduled_fires()[0].fire_type, 1);
+        assert_eq!(s.planning().budget, Some(50.0));
+        assert_eq!(s.planning().objective, Objective::Saturating);
+        assert!(s.validate(4).is_ok());
+    }
+
+    #[test]
+    fn unknown_field() {
+        let text = edit("count = 4\n", "count = 4\ncolour = \"red\"\n");
+        assert_at(
+            &err(&text),
+            "robots.colour",
+            &text,
+            "colour",
+            "unknown field `colour`",
+        );
+        let text = edit("type = \"oil\"", "type = \"oil\"\nsize = 3");
+        assert_at(
+            &err(&text),
+            "fires[0].size",
+            &text,
+            "size = 3",
+            "unknown field",
+        );
+    }
+
+    #[test]
+    fn negative_count() {
+        let text = edit("count = 4", "count = -4");
+        assert_at(&err(&text), "robots.count", &text, "count = -4", "-4");
+        let text = edit("epoch_ticks = 10", "epoch_ticks = -1");
+        assert_at(
+            &err(&text),
+            "planning.epoch_ticks",
+            &text,
+            "epoch_ticks",
+            "-1",
+        );
+    }
+
+    #[test]
+    fn nan_and_infinity() {
+        let text = edit("width = 50.0", "width = nan");
+        assert_at(&err(&text), "arena.width", &text, "width = nan", "finite");
+        let text = edit("speed = 1.0", "speed = inf");
+        assert_at(
+            &err(&text),
+            "robots.types[0].speed",
+            &text,
+            "speed = inf",
+            "finite",
+        );
+        let text = edit("to = [25.0, 35.0]", "to = [25.0, -inf]");
+        // A bad coordinate is reported at its [x, y] pair.
+        assert_at(&err(&text), "obstacles[0].to", &text, "-inf", "finite");
+    }
+
+    #[test]
+    fn wrong_type_and_shape() {
+        let text = edit("ticks = 100", "ticks = \"many\"");
+        assert_at(&err(&text), "ticks", &text, "ticks =", "invalid type");
+        let text = edit("from = [25.0, 5.0]", "from = [25.0, 5.0, 1.0]");
+        assert_at(
+            &err(&text),
+            "obstacles[0].from",
+            &text,
+            "from =",
+            "expected [x, y]",
+        );
+        let text = edit("objective = \"saturating\"", "objective = \"maximal\"");
+        assert_at(
+            &err(&text),
+            "planning.objective",
+            &text,
+            "objective",
+            "unknown variant",
+        );
+        let text = edit(
+            "initial_intensity = [0.3, 0.5]",
+            "initial_intensity = [0.5, 0.3]",
+        );
+        assert_at(
+            &err(&text),
+            "fire_types[0].initial_intensity",
+            &text,
+            "initial_intensity",
+            "low",
+        );
+    }
+
+    #[test]
+    fn missing_field() {
+        let text = edit("dt = 0.5\n", "");
+        let e = err(&text);
+        assert_eq!(e.field(), Some("dt"));
+        assert!(e.to_string().contains("required field is missing"), "{e}");
+        let text = edit("battery = 100.0\n", "");
+        assert_at(
+            &err(&text),
+            "robots.types[0].battery",
+            &text,
+            "[[robots.types]]",
+            "missing",
+        );
+    }
+
+    #[test]
+    fn obstacle_outside_the_arena() {
+        let text = edit("to = [25.0, 35.0]", "to = [25.0, 45.0]");
+        assert_at(
+            &err(&text),
+            "obstacles[0].to",
+            &text,
+            "to = [25.0, 45.0]",
+            "outside the arena",
+        );
+        let text = edit("to = [25.0, 35.0]", "to = [25.0, 5.0]");
+        assert_at(
+            &err(&text),
+            "obstacles[0]",
+            &text,
+            "[[obstacles]]",
+            "two distinct ends",
+        );
+    }
+
+    #[test]
+    fn spawn_region_outside_the_arena() {
+        let text = edit("max = [10.0, 38.0]", "max = [10.0, 48.0]");
+        assert_at(
+            &err(&text),
+            "robots.spawn.max",
+            &text,
+            "max = [10.0, 48.0]",
+            "outside",
+        );
+        let text = edit("min = [2.0, 2.0]", "min = [12.0, 2.0]");
+        assert_at(
+            &err(&text),
+            "robots.spawn",
+            &text,
+            "spawn =",
+            "must not exceed",
+        );
+    }
+
+    #[test]
+    fn unknown_fire_type_references() {
+        let text = edit("type = \"oil\"", "type = \"gas\"");
+        assert_at(
+            &err(&text),
+            "fires[0].type",
+            &text,
+            "type = \"gas\"",
+            "unknown fire type `gas`",
+        );
+        let text = edit(
+            "quality = { grass = 0.8, oil = 0.2 }",
+            "quality = { grass = 0.8, oil = 0.2, gas = 0.1 }",
+        );
+        assert_at(
+            &err(&text),
+            "robots.types[0].quality.gas",
+            &text,
+            "gas = 0.1",
+            "known: grass, oil",
+        );
+        let text = edit(
+            "prior = { grass = 0.5, oil = 0.5 }",
+            "prior = { grass = 0.5 }",
+        );
+        assert_at(
+            &err(&text),
+            "robots.types[0].prior",
+            &text,
+            "prior = { grass = 0.5 }",
+            "`oil`",
+        );
+    }
+
+    #[test]
+    fn values_out_of_range() {
+        let cases = [
+            (
+                "quality = { grass = 0.8",
+                "quality = { grass = 1.8",
+                "robots.types[0].quality.grass",
+                "[0, 1]",
+            ),
+            (
+                "danger = 0.3",
+                "danger = 0.0",
+                "fire_types[0].danger",
+                "(0, 1]",
+            ),
+            ("dt = 0.5", "dt = 0.0", "dt", "positive"),
+            ("ticks = 100", "ticks = 0", "ticks", "at least 1"),
+            (
+                "radius = 0.4",
+                "radius = 0.0",
+                "robots.types[0].radius",
+                "(0, 20)",
+            ),
+            (
+                "battery = 100.0",
+                "battery = -1.0",
+                "robots.types[0].battery",
+                "positive",
+            ),
+            (
+                "growth = 0.02",
+                "growth = 2.0",
+                "fire_types[0].growth",
+                "[0, 1]",
+            ),
+            (
+                "arrival_rate = 0.001",
+                "arrival_rate = 3.0",
+                "fire_types[1].arrival_rate",
+                "[0, 1]",
+            ),
+            (
+                "crews = 3",
+                "crews = 0",
+                "fire_types[1].crews",
+                "at least one",
+            ),
+            (
+                "intensity = 0.5",
+                "intensity = 0.01",
+                "fires[0].intensity",
+                "out_below",
+            ),
+            ("step = 0.01", "step = 0.0", "suppression.step", "(0, 1]"),
+            (
+                "budget = 50.0",
+                "budget = -5.0",
+                "planning.budget",
+                "positive",
+            ),
+            ("name = \"t\"", "name = \"../etc\"", "name", "usable name"),
+        ];
+        for (from, to, field, reason) in cases {
+            let text = edit(from, to);
+            assert_at(&err(&text), field, &text, to, reason);
+        }
+    }
+
+    #[test]
+    fn duplicate_names_and_share_count_mixups() {
+        let text = edit("name = \"b\"", "name = \"a\"");
+        assert_at(
+            &err(&text),
+            "robots.types[1].name",
+            &text,
+            "name = \"a\"\ncount = 1",
+            "twice",
+        );
+        let text = edit("count = 1\n", "share = 1.0\n");
+        // Mixing `share` and `count` is reported at the first `count`.
+        assert_at(
+            &err(&text),
+            "robots.types[0].count",
+            &text,
+            "count = 3",
+            "all robot types must use",
+        );
+        let text = edit("count = 3\n", "count = 3\nshare = 1.0\n");
+        assert_at(
+            &err(&text),
+            "robots.types[0].share",
+            &text,
+            "share = 1.0",
+            "not both",
+        );
+        let text = edit("count = 4", "count = 5");
+        assert_at(
+            &err(&text),
+            "robots.count",
+            &text,
+            "count = 5",
+            "add up to 4",
+        );
+    }
+
+    #[test]
+    fn syntax_errors_have_a_line() {
+        let text = edit("height = 40.0", "height = ");
+        let e = err(&text);
+        assert!(matches!(e, ScenarioError::Syntax { .. }), "{e}");
+        assert_eq!(e.location().unwrap().line, line_of(&text, "height ="));
+        assert!(e.to_string().starts_with("x.toml:"), "{e}");
+    }
+
+    #[test]
+    fn unreadable_file() {
+        let e = Scenario::from_path(Path::new("/nonexistent/x.toml")).unwrap_err();
+        assert!(matches!(e, ScenarioError::Read { .. }));
+        assert!(
+            e.to_string()
+                .starts_with("/nonexistent/x.toml: cannot read"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn more_robots_than_the_bus_holds() {
+        let s = Scenario::from_toml(BASE, "x.toml").unwrap();
+        let e = s.validate(3).unwrap_err();
+        assert_at(
+            &e,
+            "robots.count",
+            BASE,
+            "count = 4",
+            "exceed the bus maximum of 3",
+        );
+        // An override has no line in the file; it says so.
+        let big = s.with_overrides(Some(10), None, None).unwrap();
+        let e = big.validate(8).unwrap_err();
+        assert_eq!(e.field(), Some("robots.count"));
+        assert_eq!(e.location(), None);
+        assert_eq!(
+            e.to_string(),
+            "x.toml: field `robots.count`: 10 robots exceed the bus maximum of 8 (value set by override)"
+        );
+        // The other fixed sizes of the bus.
+        let tight = Capacity {
+            robots: 100,
+            obstacles: 8,
+            robot_types: 1,
+            fire_types: 8,
+        };
+        let e = s.validate_capacity(&tight).unwrap_err();
+        assert_at(
+            &e,
+            "robots.types[1]",
+            BASE,
+            // An array-of-tables entry is located at its header.
+            "[[robots.types]]\nname = \"b\"",
+            "2 robot types exceed",
+        );
+        assert!(
+            s.validate_capacity(&Capacity {
+                robot_types: 2,
+                ..tight
+            })
+            .is_ok()
+        );
+    }
+
+    #[test]
+    fn overrides_are_validated_again() {
+        let s = Scenario::from_toml(BASE, "x.toml").unwrap();
+        let o = s.with_overrides(Some(9), Some(7), Some(99)).unwrap();
+        assert_eq!((o.fleet().count, o.ticks(), o.seed()), (9, 7, 99));
+        // Per-type counts 3 : 1 rescaled to 9 robots by largest remainder.
+        let counts: Vec<u32> = o.fleet().types.iter().map(|t| t.count).collect();
+        assert_eq!(counts, vec![7, 2]);
+        let e = s.with_overrides(None, Some(0), None).unwrap_err();
+        assert_eq!(e.field(), Some("ticks"));
+        assert!(e.to_string().contains("(value set by override)"), "{e}");
+        // Zero robots is a valid run (the "no robots at all" comparison).
+        assert_eq!(
+            s.with_overrides(Some(0), None, None).unwrap().fleet().count,
+            0
+        );
+    }
+
+    #[test]
+    fn apportion_is_exact_and_complete() {
+        assert_eq!(
+            apportion(&[0.35, 0.2, 0.15, 0.3], 100),
+            vec![35, 20, 15, 30]
+        );
+        assert_eq!(
+            apportion(&[30.0, 25.0, 20.0, 25.0], 100),
+            vec![30, 25, 20, 25]
+        );
+        for n in 0..50 {
+            assert_eq!(apportion(&[0.3, 0.3, 0.4], n).iter().sum::<u32>(), n);
+        }
+        assert_eq!(apportion(&[1.0, 1.0], 3), vec![2, 1]);
+    }
+
+    #[test]
+    fn paper_scenario_is_the_papers_experiment() {
+        let s = Scenario::paper().unwrap();
+        s.validate(100).unwrap();
+        assert_eq!(s.name(), "paper");
+        assert_eq!(s.fleet().count, 100);
+        assert_eq!(s.fleet().types.iter().map(|t| t.count).sum::<u32>(), 100);
+        assert_eq!(s.scheduled_fires().len(), 5);
+        assert!(s.scheduled_fires().iter().all(|f| f.tick == 0));
+        assert_eq!(s.ticks(), 2000);
+        assert_eq!(s.obstacles().len(), 1);
+        // An honest allocation problem: dangers differ, qualities differ by fire type, and the
+        // priors are wrong somewhere.
+        let dangers: Vec<f64> = s.fire_types().iter().map(|f| f.danger).collect();
+        assert!(dangers.windows(2).any(|d| d[0] != d[1]));
+        // Each fire type has its own best robot type.
+        let best: Vec<usize> = (0..s.fire_types().len())
+            .map(|k| {
+                (0..s.fleet().types.len())
+                    .max_by(|&a, &b| {
+                        s.fleet().types[a].quality[k].total_cmp(&s.fleet().types[b].quality[k])
+                    })
+                    .unwrap()
+            })
+            .collect();
+        let mut distinct = best.clone();
+        distinct.sort_unstable();
+        distinct.dedup();
+        assert_eq!(distinct.len(), s.fire_types().len(), "best types {best:?}");
+        assert!(s.fleet().types.iter().any(|t| t.quality != t.prior));
+        // Some fires lie behind the wall from where the robots start.
+        let wall = s.obstacles()[0];
+        let spawn = s.fleet().spawn;
+        let centre = Point::new(
+            (spawn.min.x + spawn.max.x) / 2.0,
+            (spawn.min.y + spawn.max.y) / 2.0,
+        );
+        let hidden = s
+            .scheduled_fires()
+            .iter()
+            .filter(|f| wall.intersects(&Segment::new(centre, f.position)))
+            .count();
+        assert!(hidden >= 2, "{hidden} fires behind the wall");
+    }
+
+    #[test]
+    fn shipped_scenarios_load() {
+        for (text, name, robots, ticks) in [
+            (include_str!("../../scenarios/small.toml"), "small", 20, 300),
+            (
+                include_str!("../../scenarios/arrivals.toml"),
+                "arrivals",
+                40,
+                1500,
+            ),
+        ] {
+            let s = Scenario::from_toml(text, name).unwrap();
+            s.validate(100).unwrap();
+            assert_eq!(
+                (s.name(), s.fleet().count, s.ticks()),
+                (name, robots, ticks)
+            );
+        }
+        let s = Scenario::from_toml(include_str!("../../scenarios/arrivals.toml"), "a").unwrap();
+        assert!(s.fire_types().iter().all(|f| f.arrival_rate > 0.0));
+    }
 }

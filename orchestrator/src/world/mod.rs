@@ -623,4 +623,4 @@ fn uniform_in(rng: &mut impl rand::Rng, lo: Point, hi: Point) -> Point {
 #[cfg(test)]
 mod allocation_check;
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -8,7 +8,7 @@ use super::*;
 
 /// One robot of one type at (10, 20) exactly (degenerate spawn region), a wall at x = 25,
 /// one fire of one type at (12, 20) that does not grow.
-pub(super) const UNIT: &str = r#"
+pub(crate) const UNIT: &str = r#"
 name = "unit"
 seed = 7
 ticks = 100
@@ -598,4 +598,76 @@ fn whole_runs_are_deterministic() {
         (log, w.robots().to_vec(), w.fires().to_vec(), w.damage())
     };
     assert_eq!(run(), run());
+}
+
+#[test]
+fn crews_limit_who_works_a_fire() {
+    // 6 robots spread around, room for 2 at the fire: the 2 nearest its centre work it.
+    let mut w = unit_with(&[
+        ("count = 1\nspawn", "count = 6\nspawn"),
+        ("count = 1\nradius", "count = 6\nradius"),
+        (
+            "spawn = { min = [10.0, 20.0], max = [10.0, 20.0] }",
+            "spawn = { min = [10.0, 18.0], max = [14.0, 22.0] }",
+        ),
+        ("suppression_range = 2.0", "suppression_range = 10.0"),
+        (
+            "initial_intensity = [0.3, 0.5]",
+            "initial_intensity = [0.3, 0.5]\ncrews = 2",
+        ),
+        ("step = 0.1", "step = 0.01"),
+    ]);
+    let fire = w.fires()[0].position;
+    let mut by_distance: Vec<(f64, u32)> = w
+        .robots()
+        .iter()
+        .map(|r| (r.position.distance(fire), r.id))
+        .collect();
+    by_distance.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut nearest: Vec<u32> = by_distance[..2].iter().map(|p| p.1).collect();
+    nearest.sort_unstable();
+    let batteries: Vec<f64> = w.robots().iter().map(|r| r.battery).collect();
+
+    let commands: Vec<RobotCommand> = (0..6).rev().map(|i| hit(i, 0)).collect();
+    let report = w.step(&commands);
+    let workers: Vec<u32> = report.attempts.iter().map(|a| a.robot).collect();
+    assert_eq!(workers, nearest);
+    assert_eq!(report.crowded_out, 4);
+    assert_eq!(report.refused_suppressions, 0);
+    for r in w.robots() {
+        let result = r.last_suppression.unwrap().result;
+        if nearest.contains(&r.id) {
+            assert_eq!(result, AttemptResult::Success);
+            assert!((r.battery - (batteries[r.id as usize] - 0.5)).abs() < 1e-12);
+        } else {
+            // Crowded out: told so, and it spent nothing.
+            assert_eq!(result, AttemptResult::CrowdedOut);
+            assert_eq!(r.battery, batteries[r.id as usize]);
+        }
+    }
+    assert!((w.fires()[0].intensity - (0.35 - 0.02)).abs() < 1e-12);
+}
+
+#[test]
+fn sensing_tells_a_robot_what_came_of_its_last_attempt() {
+    let mut w = unit_with(&[("quality = { f = 1.0 }", "quality = { f = 0.0 }")]);
+    assert_eq!(w.sense(0).unwrap().last_suppression, None);
+    w.step(&[hit(0, 0)]);
+    let last = w.sense(0).unwrap().last_suppression.unwrap();
+    assert_eq!(
+        last,
+        LastSuppression {
+            tick: 0,
+            fire: 0,
+            result: AttemptResult::Failure
+        }
+    );
+    w.step(&[hit(0, 7)]);
+    assert_eq!(
+        w.sense(0).unwrap().last_suppression.unwrap().result,
+        AttemptResult::Refused
+    );
+    // Kept until the next suppression command.
+    w.step(&[]);
+    assert_eq!(w.sense(0).unwrap().last_suppression.unwrap().tick, 1);
 }
