@@ -235,9 +235,26 @@ pub struct RobotSense {
     pub heading: f32,
     /// Remaining energy.
     pub battery: f32,
+    /// Tick of the robot's last suppression attempt (meaningful if `last_attempt != ATTEMPT_NONE`).
+    pub last_attempt_tick: u64,
+    /// Fire of the last suppression attempt.
+    pub last_attempt_fire: u32,
+    /// `ATTEMPT_*`: what came of it, as the robot feels it (its extinguisher hit or not).
+    pub last_attempt: u32,
     /// Fires within sensor range and line of sight, nearest first.
     pub fires: [FireSeen; MAX_SEEN_FIRES],
 }
+
+/// [`RobotSense::last_attempt`]: no attempt yet.
+pub const ATTEMPT_NONE: u32 = 0;
+/// The attempt knocked the fire down a step.
+pub const ATTEMPT_SUCCESS: u32 = 1;
+/// The attempt was made and missed.
+pub const ATTEMPT_FAILURE: u32 = 2;
+/// Too many robots on the fire: this one could not work it.
+pub const ATTEMPT_CROWDED_OUT: u32 = 3;
+/// Not possible: fire out of reach, gone, or battery empty.
+pub const ATTEMPT_REFUSED: u32 = 4;
 
 impl RobotSense {
     /// The valid fires.
@@ -287,8 +304,16 @@ pub struct RobotReport {
     pub target: u32,
     /// Valid entries of [`RobotReport::detections`].
     pub n_detections: u32,
-    /// Unused, keeps the layout 8-byte aligned.
-    pub reserved: u32,
+    /// Fire of the attempt reported in `last_attempt`.
+    pub last_attempt_fire: u32,
+    /// Tick of that attempt.
+    pub last_attempt_tick: u64,
+    /// `ATTEMPT_*`: outcome of the robot's last suppression attempt, passed on from its frame.
+    pub last_attempt: u32,
+    /// Remaining energy.
+    pub battery: f32,
+    /// Position, metres.
+    pub position: Point,
     /// Fires seen this tick.
     pub detections: [FireSeen; MAX_SEEN_FIRES],
 }
@@ -297,6 +322,315 @@ impl RobotReport {
     /// The valid detections.
     pub fn detections(&self) -> &[FireSeen] {
         &self.detections[..(self.n_detections as usize).min(MAX_SEEN_FIRES)]
+    }
+}
+
+/// [`GoalSpec::capacity`] and friends: no limit.
+pub const UNLIMITED: u32 = 0;
+/// [`ProblemHeader::objective`]: `W = Σ w_j (1 − Π (1 − e_ij))`.
+pub const OBJECTIVE_SATURATING: u32 = 0;
+/// [`ProblemHeader::objective`]: `W = Σ w_j min(1, Σ e_ij)`.
+pub const OBJECTIVE_ADDITIVE: u32 = 1;
+
+/// One goal of a planning problem: an action against one threat (several goals may share one).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct GoalSpec {
+    /// Stable goal id (never reused in a run).
+    pub goal: u32,
+    /// The fire (threat) the goal acts on.
+    pub fire: u32,
+    /// Value `w_j`.
+    pub weight: f64,
+    /// Robots that can usefully work the goal at once, or [`UNLIMITED`].
+    pub capacity: u32,
+    /// Fire type of the threat.
+    pub fire_type: u32,
+    /// Where the threat was last seen.
+    pub position: Point,
+    /// `CLOCK_MONOTONIC` ns when a robot first reported the threat (for control latency).
+    pub detected_ns: u64,
+}
+
+/// Header of a planning problem: the goals and the constraints; the slice holds the eligible
+/// (robot, goal) pairs. A robot without any pair is idle by necessity.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+pub struct ProblemHeader {
+    /// Stamp.
+    pub meta: Meta,
+    /// Planning epoch, increasing from 1.
+    pub epoch: u64,
+    /// Tick whose reports the problem was built from.
+    pub tick: u64,
+    /// Prevented damage the Analyzer attributes to the previous epoch's assignment (the
+    /// planner's reinforcement).
+    pub reward: f64,
+    /// Budget `C_des` on the total cost (meaningful if `has_budget != 0`).
+    pub budget: f64,
+    /// 1 if `budget` applies.
+    pub has_budget: u32,
+    /// `OBJECTIVE_*`.
+    pub objective: u32,
+    /// Valid entries of [`ProblemHeader::goals`].
+    pub n_goals: u32,
+    /// Robots the Analyzer believes alive.
+    pub n_robots: u32,
+    /// The goals.
+    pub goals: [GoalSpec; MAX_GOALS],
+}
+
+impl Default for ProblemHeader {
+    fn default() -> Self {
+        Self {
+            meta: Meta::default(),
+            epoch: 0,
+            tick: 0,
+            reward: 0.0,
+            budget: 0.0,
+            has_budget: 0,
+            objective: OBJECTIVE_SATURATING,
+            n_goals: 0,
+            n_robots: 0,
+            goals: [GoalSpec::default(); MAX_GOALS],
+        }
+    }
+}
+
+impl ProblemHeader {
+    /// The valid goals.
+    pub fn goals(&self) -> &[GoalSpec] {
+        &self.goals[..(self.n_goals as usize).min(MAX_GOALS)]
+    }
+}
+
+/// One eligible (robot, goal) pair of a problem.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct Candidate {
+    /// Robot id.
+    pub robot: u32,
+    /// Index into [`ProblemHeader::goals`].
+    pub goal: u32,
+    /// Effective removal probability `e_ij` in [0, 1].
+    pub effect: f32,
+    /// Cost `c_ij` ≥ 0.
+    pub cost: f32,
+}
+
+/// Header of an assignment: which goal each robot works on in this epoch. The slice has one
+/// entry per robot, indexed by robot id.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+pub struct AssignmentHeader {
+    /// Stamp.
+    pub meta: Meta,
+    /// The problem's epoch.
+    pub epoch: u64,
+    /// The problem's tick.
+    pub tick: u64,
+    /// Objective `W` of the assignment.
+    pub objective: f64,
+    /// Upper bound on `W` for the problem.
+    pub upper_bound: f64,
+    /// Total cost of the assignment.
+    pub cost: f64,
+    /// Wall time of the solve, microseconds.
+    pub solve_us: u64,
+    /// 1 if the planner's memory warm-started this solve.
+    pub memory_hit: u32,
+    /// Valid entries of [`AssignmentHeader::goals`].
+    pub n_goals: u32,
+    /// The goals, as in the problem.
+    pub goals: [GoalSpec; MAX_GOALS],
+}
+
+impl Default for AssignmentHeader {
+    fn default() -> Self {
+        Self {
+            meta: Meta::default(),
+            epoch: 0,
+            tick: 0,
+            objective: 0.0,
+            upper_bound: 0.0,
+            cost: 0.0,
+            solve_us: 0,
+            memory_hit: 0,
+            n_goals: 0,
+            goals: [GoalSpec::default(); MAX_GOALS],
+        }
+    }
+}
+
+impl AssignmentHeader {
+    /// The valid goals.
+    pub fn goals(&self) -> &[GoalSpec] {
+        &self.goals[..(self.n_goals as usize).min(MAX_GOALS)]
+    }
+}
+
+/// One robot's order in an assignment.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+pub struct RobotOrder {
+    /// Index into [`AssignmentHeader::goals`], or [`NONE`] (no goal: explore).
+    pub goal: u32,
+}
+
+impl Default for RobotOrder {
+    fn default() -> Self {
+        Self { goal: NONE }
+    }
+}
+
+/// What the Analyzer did with one tick's reports; the orchestrator's lockstep waits for it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+pub struct AnalyzerStatus {
+    /// Stamp.
+    pub meta: Meta,
+    /// The tick whose frame the Analyzer answered.
+    pub tick: u64,
+    /// Epoch of the problem it published for this tick, or 0 if none.
+    pub published_epoch: u64,
+    /// Goals inserted into the GoalList so far.
+    pub goals_inserted: u64,
+    /// Goals removed from the GoalList so far.
+    pub goals_removed: u64,
+    /// Samples the Analyzer rejected so far.
+    pub rejected: u64,
+    /// Samples the Analyzer saw missing so far.
+    pub dropped: u64,
+    /// Goals in the GoalList now.
+    pub goals: u32,
+    /// Robots in the RobotList now.
+    pub robots: u32,
+    /// Robot types × fire types of [`AnalyzerStatus::quality`] in use.
+    pub n_kinds: u32,
+    /// Fire types in use.
+    pub n_fire_types: u32,
+    /// QualityDegree: estimated success probability per (robot type, fire type).
+    pub quality: [[f32; MAX_FIRE_TYPES]; MAX_ROBOT_TYPES],
+}
+
+impl Default for AnalyzerStatus {
+    fn default() -> Self {
+        Self {
+            meta: Meta::default(),
+            tick: 0,
+            published_epoch: 0,
+            goals_inserted: 0,
+            goals_removed: 0,
+            rejected: 0,
+            dropped: 0,
+            goals: 0,
+            robots: 0,
+            n_kinds: 0,
+            n_fire_types: 0,
+            quality: [[0.0; MAX_FIRE_TYPES]; MAX_ROBOT_TYPES],
+        }
+    }
+}
+
+fn check_goal(goal: &GoalSpec) -> Result<(), Rejection> {
+    check_finite("goal.weight", goal.weight)?;
+    if goal.weight < 0.0 {
+        return Err(Rejection::OutOfRange {
+            field: "goal.weight",
+        });
+    }
+    check_index("goal.fire_type", goal.fire_type, MAX_FIRE_TYPES)?;
+    goal.position.check("goal.position")
+}
+
+impl Validate for ProblemHeader {
+    fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
+        self.meta.validate(limits)?;
+        if self.epoch == 0 {
+            return Err(Rejection::OutOfRange {
+                field: "problem.epoch",
+            });
+        }
+        check_finite("problem.reward", self.reward)?;
+        check_finite("problem.budget", self.budget)?;
+        if self.has_budget > 1 || (self.has_budget == 1 && self.budget < 0.0) {
+            return Err(Rejection::OutOfRange {
+                field: "problem.budget",
+            });
+        }
+        if self.objective > OBJECTIVE_ADDITIVE {
+            return Err(Rejection::OutOfRange {
+                field: "problem.objective",
+            });
+        }
+        check_count("problem.n_goals", self.n_goals, MAX_GOALS + 1)?;
+        check_count(
+            "problem.n_robots",
+            self.n_robots,
+            limits.robots as usize + 1,
+        )?;
+        self.goals().iter().try_for_each(check_goal)
+    }
+}
+
+impl Validate for Candidate {
+    fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
+        check_index("candidate.robot", self.robot, limits.robots as usize)?;
+        check_index("candidate.goal", self.goal, MAX_GOALS)?;
+        check_unit("candidate.effect", self.effect as f64)?;
+        check_finite("candidate.cost", self.cost as f64)?;
+        if self.cost < 0.0 {
+            return Err(Rejection::OutOfRange {
+                field: "candidate.cost",
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Validate for AssignmentHeader {
+    fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
+        self.meta.validate(limits)?;
+        if self.epoch == 0 {
+            return Err(Rejection::OutOfRange {
+                field: "assignment.epoch",
+            });
+        }
+        check_finite("assignment.objective", self.objective)?;
+        check_finite("assignment.upper_bound", self.upper_bound)?;
+        check_finite("assignment.cost", self.cost)?;
+        check_count("assignment.n_goals", self.n_goals, MAX_GOALS + 1)?;
+        self.goals().iter().try_for_each(check_goal)
+    }
+}
+
+impl Validate for RobotOrder {
+    fn validate(&self, _limits: &Limits) -> Result<(), Rejection> {
+        if self.goal == NONE || (self.goal as usize) < MAX_GOALS {
+            Ok(())
+        } else {
+            Err(Rejection::OutOfRange {
+                field: "order.goal",
+            })
+        }
+    }
+}
+
+impl Validate for AnalyzerStatus {
+    fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
+        self.meta.validate(limits)?;
+        check_count("analyzer.n_kinds", self.n_kinds, MAX_ROBOT_TYPES + 1)?;
+        check_count(
+            "analyzer.n_fire_types",
+            self.n_fire_types,
+            MAX_FIRE_TYPES + 1,
+        )?;
+        for row in &self.quality {
+            for q in row {
+                check_unit("analyzer.quality", *q as f64)?;
+            }
+        }
+        Ok(())
     }
 }
 
@@ -379,6 +713,11 @@ impl Validate for RobotSense {
         self.position.check("sense.position")?;
         check_finite("sense.heading", self.heading as f64)?;
         check_finite("sense.battery", self.battery as f64)?;
+        if self.last_attempt > ATTEMPT_REFUSED {
+            return Err(Rejection::OutOfRange {
+                field: "sense.last_attempt",
+            });
+        }
         self.fires().iter().try_for_each(FireSeen::check)
     }
 }
@@ -393,6 +732,13 @@ impl Validate for RobotReport {
             });
         }
         self.velocity.check("report.velocity")?;
+        self.position.check("report.position")?;
+        check_finite("report.battery", self.battery as f64)?;
+        if self.last_attempt > ATTEMPT_REFUSED {
+            return Err(Rejection::OutOfRange {
+                field: "report.last_attempt",
+            });
+        }
         check_count("report.n_detections", self.n_detections, MAX_SEEN_FIRES + 1)?;
         self.detections().iter().try_for_each(FireSeen::check)
     }

@@ -370,7 +370,7 @@ impl<T: SliceTopic> SliceSubscriber<T> {
             let entries = sample.payload();
             let checked = header
                 .validate(&self.limits)
-                .and_then(|()| T::check_len(&header, entries.len()));
+                .and_then(|()| T::check_len(&header, entries.len(), &self.limits));
             match checked {
                 Ok(()) => {
                     self.stats.add_dropped(self.gaps.observe(header.meta()));

@@ -36,7 +36,14 @@ macro_rules! message {
         }
     )*};
 }
-message!(WorldMap, FrameHeader, RobotReport);
+message!(
+    WorldMap,
+    FrameHeader,
+    RobotReport,
+    ProblemHeader,
+    AssignmentHeader,
+    AnalyzerStatus
+);
 
 /// Queue and port limits of one topic, for a swarm of a given size.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -74,7 +81,7 @@ pub trait SliceTopic: 'static {
     /// The longest slice for a run of `robots` robots.
     fn max_entries(robots: usize) -> usize;
     /// Checks that the header agrees with the slice length, before any entry is read.
-    fn check_len(header: &Self::Header, len: usize) -> Result<(), Rejection>;
+    fn check_len(header: &Self::Header, len: usize, limits: &Limits) -> Result<(), Rejection>;
 }
 
 /// The static world description: arena, walls, robot kinds. One publisher (the orchestrator),
@@ -114,7 +121,7 @@ impl SliceTopic for FrameTopic {
     fn max_entries(robots: usize) -> usize {
         robots
     }
-    fn check_len(header: &FrameHeader, len: usize) -> Result<(), Rejection> {
+    fn check_len(header: &FrameHeader, len: usize, _limits: &Limits) -> Result<(), Rejection> {
         if header.robots as usize == len {
             Ok(())
         } else {
@@ -136,6 +143,86 @@ impl MessageTopic for ReportTopic {
         TopicLimits {
             publishers: robots + SPARE_PORTS,
             subscribers: SPARE_PORTS,
+            buffer: 4,
+            history: 0,
+        }
+    }
+}
+
+/// Candidate pairs a problem may carry per robot: robots × this many goals at most. Ineligible
+/// pairs are left out, so a problem is usually far smaller.
+pub const MAX_CANDIDATES_PER_ROBOT: usize = 64;
+
+/// Planning problems: Analyzer → planner, once per epoch. History 1, so a restarted planner
+/// gets the latest problem at once.
+#[derive(Debug)]
+pub struct ProblemTopic;
+impl SliceTopic for ProblemTopic {
+    const NAME: &'static str = "problem";
+    type Header = ProblemHeader;
+    type Entry = Candidate;
+    fn limits(_robots: usize) -> TopicLimits {
+        TopicLimits {
+            publishers: 2,
+            subscribers: 4,
+            buffer: 2,
+            history: 1,
+        }
+    }
+    fn max_entries(robots: usize) -> usize {
+        robots * MAX_CANDIDATES_PER_ROBOT.min(MAX_GOALS)
+    }
+    fn check_len(header: &ProblemHeader, len: usize, _limits: &Limits) -> Result<(), Rejection> {
+        if len <= header.n_robots as usize * header.n_goals as usize {
+            Ok(())
+        } else {
+            Err(Rejection::OutOfRange {
+                field: "problem.candidates",
+            })
+        }
+    }
+}
+
+/// Assignments: planner → robots (each reads its own entry), the Analyzer and the
+/// orchestrator. History 1, so a restarted robot or Analyzer gets the current one.
+#[derive(Debug)]
+pub struct AssignmentTopic;
+impl SliceTopic for AssignmentTopic {
+    const NAME: &'static str = "assignment";
+    type Header = AssignmentHeader;
+    type Entry = RobotOrder;
+    fn limits(robots: usize) -> TopicLimits {
+        TopicLimits {
+            publishers: 2,
+            subscribers: robots + SPARE_PORTS,
+            buffer: 2,
+            history: 1,
+        }
+    }
+    fn max_entries(robots: usize) -> usize {
+        robots
+    }
+    fn check_len(_header: &AssignmentHeader, len: usize, limits: &Limits) -> Result<(), Rejection> {
+        if len == limits.robots as usize {
+            Ok(())
+        } else {
+            Err(Rejection::OutOfRange {
+                field: "assignment.robots",
+            })
+        }
+    }
+}
+
+/// The Analyzer's answer to every frame: the orchestrator's lockstep waits for it.
+#[derive(Debug)]
+pub struct AnalyzerStatusTopic;
+impl MessageTopic for AnalyzerStatusTopic {
+    const NAME: &'static str = "analyzer-status";
+    type Msg = AnalyzerStatus;
+    fn limits(_robots: usize) -> TopicLimits {
+        TopicLimits {
+            publishers: 2,
+            subscribers: 4,
             buffer: 4,
             history: 0,
         }
@@ -165,6 +252,24 @@ pub(crate) fn create_all(bus: &Bus) -> Result<ServiceHandles, BusError> {
         Box::new(open_event(bus, MapTopic::NAME, MapTopic::limits(n))?),
         Box::new(open_event(bus, FrameTopic::NAME, FrameTopic::limits(n))?),
         Box::new(open_event(bus, ReportTopic::NAME, ReportTopic::limits(n))?),
+        Box::new(open_slice::<ProblemTopic>(bus)?),
+        Box::new(open_slice::<AssignmentTopic>(bus)?),
+        Box::new(open_message::<AnalyzerStatusTopic>(bus)?),
+        Box::new(open_event(
+            bus,
+            ProblemTopic::NAME,
+            ProblemTopic::limits(n),
+        )?),
+        Box::new(open_event(
+            bus,
+            AssignmentTopic::NAME,
+            AssignmentTopic::limits(n),
+        )?),
+        Box::new(open_event(
+            bus,
+            AnalyzerStatusTopic::NAME,
+            AnalyzerStatusTopic::limits(n),
+        )?),
     ];
     Ok(ServiceHandles { handles })
 }

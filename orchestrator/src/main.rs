@@ -79,7 +79,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         None => Scenario::paper()?,
     };
     let scenario = scenario.with_overrides(args.robots, args.ticks, args.seed)?;
-    scenario.validate(bus::MAX_ROBOTS)?;
+    scenario.validate_capacity(&orchestrator::run::bus_capacity())?;
     let out_dir = args
         .out
         .unwrap_or_else(|| PathBuf::from("runs").join(scenario.name()));

@@ -110,7 +110,9 @@ pub struct LeftoverCount {
 /// Time per phase of a lockstep tick, milliseconds: where the time goes.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct TickPhases {
-    /// Building and publishing the frame (sensing every robot, writing shared memory, notify).
+    /// Sensing: every robot's slice of the world (range, line of sight).
+    pub sense: Percentiles,
+    /// Publishing the frame: writing it into shared memory and waking every robot.
     pub frame: Percentiles,
     /// From the frame's notify until the last robot's report arrived.
     pub robots: Percentiles,
@@ -191,6 +193,8 @@ pub struct TimelineRow {
     pub active_fires: usize,
     /// Robots active at the end of the tick.
     pub alive_robots: usize,
+    /// Robots whose answer for this tick arrived in time.
+    pub answered: usize,
 }
 
 /// Errors writing outputs.
@@ -220,11 +224,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 
 /// `timeline.csv` text.
 pub fn timeline_csv(rows: &[TimelineRow]) -> String {
-    let mut out = String::from("tick,damage,baseline_damage,active_fires,alive_robots\n");
+    let mut out = String::from("tick,damage,baseline_damage,active_fires,alive_robots,answered\n");
     for r in rows {
         out.push_str(&format!(
-            "{},{:.9},{:.9},{},{}\n",
-            r.tick, r.damage, r.baseline_damage, r.active_fires, r.alive_robots
+            "{},{:.9},{:.9},{},{},{}\n",
+            r.tick, r.damage, r.baseline_damage, r.active_fires, r.alive_robots, r.answered
         ));
     }
     out
@@ -269,6 +273,7 @@ mod tests {
             baseline_damage: 0.5,
             active_fires: 5,
             alive_robots: 100,
+            answered: 100,
         }];
         let csv = timeline_csv(&rows);
         assert_eq!(csv.lines().count(), 2);

@@ -18,8 +18,8 @@ use std::time::{Duration, Instant};
 
 use bus::topics::{FrameTopic, MapTopic, ReportTopic};
 use bus::{
-    Bus, BusConfig, BusError, FRAME_STOP, MAX_ROBOTS, REPORT_BYE, REPORT_HELLO, REPORT_TICK,
-    RobotReport, RobotSense, SENDER_ORCHESTRATOR, WaitSet, Wake,
+    Bus, BusConfig, BusError, FRAME_STOP, REPORT_BYE, REPORT_HELLO, REPORT_TICK, RobotReport,
+    RobotSense, SENDER_ORCHESTRATOR, WaitSet, Wake,
 };
 
 use crate::render;
@@ -27,7 +27,7 @@ use crate::report::{
     BusHealth, Latency, LeftoverCount, OutputError, Report, RobotResources, ThreatLine, TickPhases,
     TimelineRow, timeline_csv, write_atomic,
 };
-use crate::scenario::{Scenario, ScenarioError};
+use crate::scenario::{Capacity, Scenario, ScenarioError};
 use crate::swarm::{Program, Role, Swarm, SwarmError, children_of_self, describe_exit};
 use crate::wire;
 use crate::world::{RobotCommand, RobotStatus, World};
@@ -47,6 +47,16 @@ impl ClockMode {
             ClockMode::Lockstep => "lockstep",
             ClockMode::Realtime => "realtime",
         }
+    }
+}
+
+/// What the bus can carry: scenarios beyond it are refused before anything starts.
+pub fn bus_capacity() -> Capacity {
+    Capacity {
+        robots: bus::MAX_ROBOTS,
+        obstacles: bus::MAX_OBSTACLES,
+        robot_types: bus::MAX_ROBOT_TYPES,
+        fire_types: bus::MAX_FIRE_TYPES,
     }
 }
 
@@ -123,6 +133,7 @@ struct Measured {
     wall: Duration,
     ticks_done: u32,
     tick: Latency,
+    sense: Latency,
     frame: Latency,
     robots: Latency,
     world: Latency,
@@ -138,7 +149,7 @@ struct Measured {
 /// `config.out_dir`. Returns the report.
 pub fn run(config: &RunConfig) -> Result<Report, RunError> {
     let scenario = &config.scenario;
-    scenario.validate(MAX_ROBOTS)?;
+    scenario.validate_capacity(&bus_capacity())?;
     std::fs::create_dir_all(&config.out_dir).map_err(|source| OutputError {
         path: config.out_dir.clone(),
         source,
@@ -274,10 +285,12 @@ fn drive(
     map_out.send(wire::world_map(scenario))?;
 
     let types: Vec<usize> = world.robots().iter().map(|r| r.robot_type).collect();
+    let mut entries = vec![RobotSense::default(); robots as usize];
     let mut m = Measured {
         wall: Duration::ZERO,
         ticks_done: 0,
         tick: Latency::new(),
+        sense: Latency::new(),
         frame: Latency::new(),
         robots: Latency::new(),
         world: Latency::new(),
@@ -297,19 +310,23 @@ fn drive(
 
     for tick in 0..scenario.ticks() {
         let tick_start = Instant::now();
+        for (i, slot) in entries.iter_mut().enumerate() {
+            *slot = match world.sense(i as u32) {
+                Some(s) => wire::sense_entry(types[i], &s),
+                None => RobotSense {
+                    robot: i as u32,
+                    ..Default::default()
+                },
+            };
+        }
+        let sensed = Instant::now();
         frames.send_with(
             robots as usize,
             |h| {
                 h.tick = tick as u64;
                 h.robots = robots;
             },
-            |i| match world.sense(i as u32) {
-                Some(s) => wire::sense_entry(types[i], &s),
-                None => RobotSense {
-                    robot: i as u32,
-                    ..Default::default()
-                },
-            },
+            |i| entries[i],
         )?;
         let sent = Instant::now();
 
@@ -378,6 +395,7 @@ fn drive(
             baseline_damage: step.baseline_damage,
             active_fires: world.burning_fires(),
             alive_robots: world.active_robots(),
+            answered: answered.iter().filter(|&&t| t == tick).count(),
         });
 
         // Processes that died: their bodies stop; the lockstep stops waiting for them.
@@ -397,7 +415,8 @@ fn drive(
             }
         }
 
-        m.frame.record(sent - tick_start);
+        m.sense.record(sensed - tick_start);
+        m.frame.record(sent - sensed);
         m.robots.record(collected - sent);
         m.world.record(stepped - collected);
         m.tick.record(stepped - tick_start);
@@ -500,6 +519,7 @@ fn build_report(
         },
         tick_ms: m.tick.percentiles(),
         tick_phases_ms: TickPhases {
+            sense: m.sense.percentiles(),
             frame: m.frame.percentiles(),
             robots: m.robots.percentiles(),
             world: m.world.percentiles(),

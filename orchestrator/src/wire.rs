@@ -6,6 +6,7 @@ use bus::{
 };
 
 use crate::scenario::Scenario;
+use crate::world::robot::AttemptResult;
 use crate::world::{self, RobotCommand, RobotStatus, Sensing};
 
 fn point(p: world::Point) -> Point {
@@ -65,6 +66,16 @@ pub fn sense_entry(robot_type: usize, sensing: &Sensing) -> RobotSense {
         battery: sensing.battery as f32,
         ..Default::default()
     };
+    if let Some(last) = sensing.last_suppression {
+        entry.last_attempt_tick = last.tick as u64;
+        entry.last_attempt_fire = last.fire;
+        entry.last_attempt = match last.result {
+            AttemptResult::Success => bus::ATTEMPT_SUCCESS,
+            AttemptResult::Failure => bus::ATTEMPT_FAILURE,
+            AttemptResult::CrowdedOut => bus::ATTEMPT_CROWDED_OUT,
+            AttemptResult::Refused => bus::ATTEMPT_REFUSED,
+        };
+    }
     let mut seen: Vec<_> = sensing.fires.iter().collect();
     seen.sort_by(|a, b| a.distance.total_cmp(&b.distance).then(a.fire.cmp(&b.fire)));
     for (slot, fire) in entry.fires.iter_mut().zip(seen) {

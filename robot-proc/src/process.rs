@@ -268,6 +268,11 @@ impl Robot {
         };
         let mut report = self.report(REPORT_TICK, tick, &command);
         report.rejected = self.bad_input;
+        report.position = sense.position;
+        report.battery = sense.battery;
+        report.last_attempt = sense.last_attempt;
+        report.last_attempt_fire = sense.last_attempt_fire;
+        report.last_attempt_tick = sense.last_attempt_tick;
         for (slot, fire) in report
             .detections
             .iter_mut()

@@ -1,0 +1,101 @@
+//! A real swarm: the orchestrator and 20 robot processes on the bus, in lockstep.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use std::time::Duration;
+
+use common::{orchestrator, scenario};
+
+const LIMIT: Duration = Duration::from_secs(240);
+
+fn small_run(seed: &str) -> common::Run {
+    let small = scenario("small.toml");
+    let run = orchestrator(
+        &[
+            "run",
+            "--scenario",
+            small.to_str().unwrap(),
+            "--robots",
+            "20",
+            "--ticks",
+            "120",
+            "--seed",
+            seed,
+            "--quiet",
+        ],
+        LIMIT,
+    );
+    assert!(
+        run.status().success(),
+        "run failed: {}\n{}",
+        run.stdout(),
+        run.stderr()
+    );
+    run
+}
+
+#[test]
+fn twenty_robots_in_lockstep_give_identical_runs_and_leave_nothing() {
+    let a = small_run("7");
+    let b = small_run("7");
+    for run in [&a, &b] {
+        let report = run.report();
+        assert_eq!(report["robots"], 20);
+        assert_eq!(report["ticks"], 120);
+        assert_eq!(report["clock"], "lockstep");
+        assert_eq!(report["bus"]["missed_ticks"], 0);
+        assert_eq!(report["bus"]["rejected"], 0);
+        assert_eq!(report["bus"]["dropped"], 0);
+        assert_eq!(report["leftovers"]["processes"], 0);
+        assert_eq!(report["leftovers"]["shm_files"], 0);
+        // Each robot was its own process.
+        let mut pids: Vec<u64> = report["robot_pids"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p.as_u64().unwrap())
+            .collect();
+        pids.sort_unstable();
+        pids.dedup();
+        assert_eq!(pids.len(), 20);
+        assert!(!pids.contains(&(run.pid as u64)));
+        // Lockstep: every tick got the answer of every robot.
+        let timeline = run.read("timeline.csv");
+        let rows: Vec<&str> = timeline.lines().skip(1).collect();
+        assert_eq!(rows.len(), 120);
+        for row in &rows {
+            let answered: usize = row.rsplit(',').next().unwrap().parse().unwrap();
+            assert_eq!(answered, 20, "tick row {row}");
+        }
+        for f in ["initial.svg", "initial.png", "final.svg", "final.png"] {
+            assert!(run.out().join(f).metadata().unwrap().len() > 0, "{f}");
+        }
+        run.assert_nothing_left();
+    }
+    // Same seed, same scenario: the same world history, tick for tick.
+    assert_eq!(a.read("timeline.csv"), b.read("timeline.csv"));
+    let (ra, rb) = (a.report(), b.report());
+    for field in [
+        "damage",
+        "baseline_damage",
+        "prevented_fraction",
+        "threats",
+        "fires_removed",
+    ] {
+        assert_eq!(ra[field], rb[field], "{field}");
+    }
+    assert!(
+        ra["prevented_fraction"].as_f64().unwrap() > 0.0,
+        "robots prevented nothing"
+    );
+}
+
+#[test]
+fn another_seed_gives_another_run() {
+    let a = small_run("7");
+    let c = small_run("8");
+    assert_ne!(a.read("timeline.csv"), c.read("timeline.csv"));
+    c.assert_nothing_left();
+}
