@@ -125,6 +125,17 @@ pub struct FamilySummary {
     pub solvers: Vec<SolverSummary>,
     /// The issue's target for this family, if any, and whether it is met.
     pub target: Option<TargetCheck>,
+    /// How far the upper bound lies above the reference W.
+    pub bound_above_reference: BoundLooseness,
+}
+
+/// Upper bound over the reference, percent of the reference.
+#[derive(Debug, Clone, Serialize)]
+pub struct BoundLooseness {
+    /// Median over the family.
+    pub median_pct: f64,
+    /// Largest.
+    pub max_pct: f64,
 }
 
 /// A target of the issue checked on measured figures.
@@ -164,6 +175,8 @@ pub struct SequenceVariant {
     pub never: usize,
     /// Median time to target, ms.
     pub median_ms_to_target: f64,
+    /// Median PSO iterations to reach the cold run's final W itself (relative 1e-9).
+    pub median_iterations_to_cold_final: f64,
     /// Mean final W over the cold run's final W.
     pub mean_final_ratio: f64,
     /// Mean W over the cold W, both under the tight in-loop time limit.
@@ -297,6 +310,15 @@ fn run_family(spec: FamilySpec, report: &mut Report, out: &mut String) -> anyhow
         runs.push(("fips+memory".into(), with_memory));
         let greedy = solver::solve(pb, &run_options(&spec.fips, Algorithm::Greedy))?;
         runs.push(("greedy".into(), greedy));
+        // Ablation: the same PSO (greedy seed, repair) without descent and iterated local search.
+        let pso_only = solver::solve(
+            pb,
+            &SolveOptions {
+                local_search: false,
+                ..run_options(&spec.fips, Algorithm::Fips)
+            },
+        )?;
+        runs.push(("fips-no-LS".into(), pso_only));
         if spec.exact {
             let ex = solver::solve(
                 pb,
@@ -404,7 +426,16 @@ fn run_family(spec: FamilySpec, report: &mut Report, out: &mut String) -> anyhow
         })
         .collect();
     let target = check_target(spec.name, &summaries, &results);
+    let mut looseness: Vec<f64> = results
+        .iter()
+        .map(|r| gap_w(r.reference, r.reference) - gap_w(r.reference, r.upper_bound))
+        .collect();
+    let bound_above_reference_pct = BoundLooseness {
+        median_pct: median(&mut looseness),
+        max_pct: looseness.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    };
     let family = FamilySummary {
+        bound_above_reference: bound_above_reference_pct,
         family: spec.name.to_string(),
         instances: results.len(),
         reference_kind: kind,
@@ -412,6 +443,28 @@ fn run_family(spec: FamilySpec, report: &mut Report, out: &mut String) -> anyhow
         target,
     };
     print_family(&family, out);
+    if results.len() <= 8 {
+        let _ = writeln!(
+            out,
+            "  {:<40} {:>13} {:>13} {:>9} {:>10} {:>12}",
+            "instance", "reference W", "fips W", "gapR %", "t->tgt ms", "bound gap %"
+        );
+        for r in &results {
+            if let Some(f) = r.runs.iter().find(|x| x.solver == "fips") {
+                let _ = writeln!(
+                    out,
+                    "  {:<40} {:>13.4} {:>13.4} {:>9.4} {:>10} {:>12.4}",
+                    r.name,
+                    r.reference,
+                    f.objective,
+                    f.gap_residual_pct,
+                    f.time_to_target_ms
+                        .map_or("-".to_string(), |t| format!("{t:.1}")),
+                    gap_w(r.upper_bound, f.objective),
+                );
+            }
+        }
+    }
     report.families.push(family);
     report.instances.extend(results);
     Ok(())
@@ -509,6 +562,11 @@ fn print_family(f: &FamilySummary, out: &mut String) {
             s.infeasible
         );
     }
+    let _ = writeln!(
+        out,
+        "  upper bound above the reference: median {:.4} %, max {:.4} %",
+        f.bound_above_reference.median_pct, f.bound_above_reference.max_pct
+    );
     if let Some(t) = &f.target {
         let _ = writeln!(
             out,
@@ -959,6 +1017,7 @@ fn run_sequence(
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let mut iters = Vec::new();
         let mut times = Vec::new();
+        let mut to_final = Vec::new();
         let (mut at_start, mut never) = (0, 0);
         let mut ratios = Vec::new();
         let mut tight_ratios = Vec::new();
@@ -1010,6 +1069,10 @@ fn run_sequence(
                     iters.push(iterations as f64);
                 }
             }
+            to_final.push(
+                iterations_to(&s, cold_final[epoch] * (1.0 - 1e-9))
+                    .map_or(iterations as f64, |(it, _)| it as f64),
+            );
             ratios.push(s.objective / cold_final[epoch].max(1e-300));
             let tr = ts.objective / cold_tight[epoch].max(1e-300);
             tight_ratios.push(tr);
@@ -1035,6 +1098,7 @@ fn run_sequence(
             at_start,
             never,
             median_ms_to_target: median(&mut times),
+            median_iterations_to_cold_final: median(&mut to_final),
             mean_final_ratio: mean(&ratios),
             mean_tight_ratio: mean(&tight_ratios),
             tight_wins: wins,
@@ -1057,13 +1121,14 @@ fn run_sequence(
     );
     let _ = writeln!(
         out,
-        "  {:<26} {:>9} {:>9} {:>8} {:>6} {:>10} {:>11} {:>11} {:>9}",
+        "  {:<26} {:>9} {:>9} {:>8} {:>6} {:>10} {:>10} {:>11} {:>11} {:>9}",
         "solver",
         "it->tgt md",
         "it mean",
         "at start",
         "never",
         "ms->tgt md",
+        "it->cold md",
         "final W/cold",
         "tight W/cold",
         "win/loss"
@@ -1071,13 +1136,14 @@ fn run_sequence(
     for v in &seq.variants {
         let _ = writeln!(
             out,
-            "  {:<26} {:>9.1} {:>9.2} {:>8} {:>6} {:>10.3} {:>11.6} {:>11.6} {:>5}/{:<3}",
+            "  {:<26} {:>9.1} {:>9.2} {:>8} {:>6} {:>10.3} {:>10.1} {:>11.6} {:>11.6} {:>5}/{:<3}",
             v.solver,
             v.median_iterations_to_target,
             v.mean_iterations_to_target,
             v.at_start,
             v.never,
             v.median_ms_to_target,
+            v.median_iterations_to_cold_final,
             v.mean_final_ratio,
             v.mean_tight_ratio,
             v.tight_wins,
@@ -1085,6 +1151,13 @@ fn run_sequence(
         );
     }
     Ok(seq)
+}
+
+/// `/proc/loadavg` (the machine is shared; timings depend on it).
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".into())
 }
 
 /// Runs the benchmark, prints the table to stdout and writes the JSON report.
@@ -1105,6 +1178,9 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
     );
     print!("{out}");
     out.clear();
+    report
+        .notes
+        .push(format!("load average at the start: {}", load_average()));
     let mut families = vec![
         paper_family(cfg.quick)?,
         small_family(cfg.quick)?,
@@ -1151,6 +1227,9 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
         }
     }
     report.notes.extend(notes);
+    report
+        .notes
+        .push(format!("load average at the end: {}", load_average()));
     for n in &report.notes {
         println!("note: {n}");
     }
