@@ -314,6 +314,10 @@ pub struct RobotReport {
     pub battery: f32,
     /// Position, metres.
     pub position: Point,
+    /// The robot's type (index into [`WorldMap::kinds`]).
+    pub robot_kind: u32,
+    /// Unused, keeps the layout 8-byte aligned.
+    pub reserved2: u32,
     /// Fires seen this tick.
     pub detections: [FireSeen; MAX_SEEN_FIRES],
 }
@@ -733,6 +737,7 @@ impl Validate for RobotReport {
         }
         self.velocity.check("report.velocity")?;
         self.position.check("report.position")?;
+        check_index("report.robot_kind", self.robot_kind, MAX_ROBOT_TYPES)?;
         check_finite("report.battery", self.battery as f64)?;
         if self.last_attempt > ATTEMPT_REFUSED {
             return Err(Rejection::OutOfRange {

@@ -269,6 +269,7 @@ impl Robot {
         let mut report = self.report(REPORT_TICK, tick, &command);
         report.rejected = self.bad_input;
         report.position = sense.position;
+        report.robot_kind = sense.kind;
         report.battery = sense.battery;
         report.last_attempt = sense.last_attempt;
         report.last_attempt_fire = sense.last_attempt_fire;
