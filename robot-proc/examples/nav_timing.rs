@@ -184,6 +184,7 @@ fn measure(
                     id: 1,
                     position: fire,
                     intensity: 1.0,
+                    radius: 0.0,
                     fire_type: 0,
                 }]
             } else {

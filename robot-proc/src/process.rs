@@ -248,6 +248,7 @@ impl Robot {
                             id: f.id,
                             position: (f.position.x as f64, f.position.y as f64),
                             intensity: f.intensity as f64,
+                            radius: f.radius as f64,
                             fire_type: f.fire_type as u16,
                         })
                         .collect(),

@@ -13,6 +13,8 @@ pub struct RememberedFire {
     pub position: Point,
     /// Intensity when last seen.
     pub intensity: f64,
+    /// Radius when last seen, metres.
+    pub radius: f64,
     /// The world's fire type code.
     pub fire_type: u16,
     /// Tick of the last sighting.
@@ -36,6 +38,7 @@ impl FireMemory {
             let fire = RememberedFire {
                 position: seen.position,
                 intensity: seen.intensity,
+                radius: seen.radius,
                 fire_type: seen.fire_type,
                 last_seen: sensing.tick,
             };

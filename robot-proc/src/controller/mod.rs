@@ -78,6 +78,8 @@ pub struct FireSeen {
     pub position: Point,
     /// Current intensity.
     pub intensity: f64,
+    /// Radius of the burning area, metres (suppression range counts from the fire's edge).
+    pub radius: f64,
     /// The world's fire type code.
     pub fire_type: u16,
 }
@@ -330,8 +332,20 @@ impl Controller {
         self.params.sensor_range - self.config.forget_margin
     }
 
-    fn standoff(&self) -> f64 {
-        self.config.standoff_fraction * self.params.suppression_range
+    /// Where the robot stops, from the fire's centre: short of its edge by a fraction of the
+    /// suppression range (the world measures that range from the edge).
+    fn standoff(&self, radius: f64) -> f64 {
+        radius + self.config.standoff_fraction * self.params.suppression_range
+    }
+
+    /// Reach of the extinguisher from the fire's centre.
+    fn reach(&self, radius: f64) -> f64 {
+        radius + self.params.suppression_range
+    }
+
+    /// The fire's radius as last seen (0 if never seen: only the centre is known).
+    fn radius_of(&self, fire: u32) -> f64 {
+        self.memory.get(fire).map_or(0.0, |f| f.radius)
     }
 
     fn accept(&mut self, order: &Order) {
@@ -378,8 +392,8 @@ impl Controller {
             .nearest_target
             .and_then(|id| self.memory.get(id).map(|f| (id, f.position)))
             .filter(|(id, _)| !self.unreachable.contains(id));
-        let committed =
-            current.is_some_and(|(_, at)| distance(here, at) <= self.params.suppression_range);
+        let committed = current
+            .is_some_and(|(id, at)| distance(here, at) <= self.reach(self.radius_of(id)));
         if current.is_none() || (memory_changed && !committed) {
             self.nearest_target = self.choose_nearest(here);
         }
@@ -436,12 +450,13 @@ impl Controller {
         let here = sensing.position;
         let map = self.navigator.grid().map();
         let gap = distance(here, at);
+        let radius = self.radius_of(fire);
         let in_sight = map.line_of_sight(here, at);
-        let in_range = in_sight && gap <= self.params.suppression_range;
+        let in_range = in_sight && gap <= self.reach(radius);
         let seen = sensing.fires.iter().any(|f| f.id == fire);
         let suppress = (seen && in_range).then_some(fire);
 
-        let standoff = self.standoff();
+        let standoff = self.standoff(radius);
         let (velocity, moving_status) = if in_sight && gap <= standoff + STANDOFF_SLACK {
             ((0.0, 0.0), Status::Travelling)
         } else {
@@ -519,8 +534,7 @@ impl Controller {
             .iter()
             .map(|f| (distance(sensing.position, f.position), f))
             .filter(|(d, f)| {
-                *d <= self.params.suppression_range
-                    && map.line_of_sight(sensing.position, f.position)
+                *d <= self.reach(f.radius) && map.line_of_sight(sensing.position, f.position)
             })
             .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.id.cmp(&b.1.id)))
             .map(|(_, f)| f.id)

@@ -40,6 +40,8 @@ struct Fire {
     id: u32,
     position: Point,
     intensity: f64,
+    /// Burning area; suppression range counts from its edge, as in the real world.
+    radius: f64,
 }
 
 /// The world of the test: one robot, some fires, exact motion.
@@ -64,6 +66,7 @@ impl World {
                 id,
                 position,
                 intensity: 1.0,
+                radius: 0.0,
             })
             .collect();
         Self {
@@ -91,6 +94,7 @@ impl World {
                 id: f.id,
                 position: f.position,
                 intensity: f.intensity,
+                radius: f.radius,
                 fire_type: 1,
             })
             .collect();
@@ -138,7 +142,10 @@ impl World {
                 .iter_mut()
                 .find(|f| f.id == id)
                 .expect("suppressing a fire that exists");
-            assert!(distance(self.robot, fire.position) <= range + params().max_speed * DT);
+            assert!(
+                distance(self.robot, fire.position)
+                    <= fire.radius + range + params().max_speed * DT
+            );
             fire.intensity -= self.suppression_rate * DT;
         }
         for f in &self.fires {
@@ -215,6 +222,25 @@ fn planner_goal_behind_a_wall_is_reached_and_extinguished() {
 }
 
 #[test]
+fn a_wide_fire_is_worked_from_outside_its_edge() {
+    let fire = (7, (30.0, 20.0));
+    let mut world = World::new(open_map(), (5.0, 20.0), &[fire]);
+    world.fires[0].radius = 4.0;
+    let mut c = controller(open_map(), 0, 1);
+    let order = Order::Nearest;
+    let log = world.run(&mut c, order, 3000, |w| w.fires.is_empty());
+    assert!(world.fires.is_empty(), "still burning after {} ticks", log.len());
+    // It stood outside the burning disc (standoff from the edge), never inside it.
+    assert!(
+        world.closest_approach >= 4.0 + 0.7 * params().suppression_range - 1e-9,
+        "came within {} m of the centre",
+        world.closest_approach
+    );
+    // And it suppressed from out there: the reach counts from the fire's edge.
+    assert!(log.iter().any(|c| c.suppress == Some(7)));
+}
+
+#[test]
 fn single_precision_positions_do_not_cause_replanning_churn() {
     let fire = (7, (30.0, 20.0));
     let mut world = World::new(wall_map(), (10.0, 20.0), &[fire]);
@@ -279,12 +305,14 @@ fn nearest_means_nearest_by_path_not_through_walls() {
             id: 1,
             position: behind_wall,
             intensity: 1.0,
+            radius: 0.0,
             fire_type: 0,
         },
         FireSeen {
             id: 2,
             position: in_the_open,
             intensity: 1.0,
+            radius: 0.0,
             fire_type: 0,
         },
     ];
@@ -309,12 +337,14 @@ fn nearest_switches_to_a_newly_found_nearer_fire_but_not_while_suppressing() {
         id: 1,
         position: (30.0, 10.0),
         intensity: 1.0,
+        radius: 0.0,
         fire_type: 0,
     };
     let near = FireSeen {
         id: 2,
         position: (12.0, 10.0),
         intensity: 1.0,
+        radius: 0.0,
         fire_type: 0,
     };
     let at = |tick, position, fires: Vec<FireSeen>| Sensing {
@@ -342,6 +372,7 @@ fn nearest_switches_to_a_newly_found_nearer_fire_but_not_while_suppressing() {
         id: 3,
         position: (10.0, 12.5),
         intensity: 1.0,
+        radius: 0.0,
         fire_type: 0,
     };
     let cmd = c
@@ -364,6 +395,7 @@ fn memory_keeps_fires_out_of_view_and_drops_those_that_are_gone() {
         id: 9,
         position: (15.0, 10.0),
         intensity: 1.0,
+        radius: 0.0,
         fire_type: 2,
     };
     let at = |tick, position, fires: Vec<FireSeen>| Sensing {
@@ -504,6 +536,7 @@ fn unreachable_goal_is_reported_and_the_robot_holds() {
             id: 4,
             position: (30.0, 30.0),
             intensity: 1.0,
+            radius: 0.0,
             fire_type: 0,
         }],
         ..world.sense()
@@ -551,6 +584,7 @@ fn malformed_inputs_name_the_field_and_leave_state_alone() {
             id: 1,
             position: (f64::NAN, 3.0),
             intensity: 1.0,
+            radius: 0.0,
             fire_type: 0,
         }],
     };
