@@ -40,7 +40,15 @@ struct Words {
     sleepers: AtomicU32,
     /// Run page only: processes spinning in a hybrid wait right now.
     spinners: AtomicU32,
+    /// Ports that have the page open, plus [`RETIRED`] once the last one left: the last one
+    /// removes the file, and nobody joins a retired page (they open a fresh file instead).
+    users: AtomicU32,
 }
+
+const RETIRED: u32 = 1 << 31;
+/// Attempts to join a page that is being retired before giving up; the retiring process
+/// unlinks it a few instructions after marking it.
+const JOIN_ATTEMPTS: u32 = 10_000;
 
 /// One mapped doorbell page.
 #[derive(Debug)]
@@ -56,6 +64,56 @@ unsafe impl Sync for Page {}
 
 impl Page {
     fn open(path: PathBuf) -> Result<Self, BusError> {
+        for _ in 0..JOIN_ATTEMPTS {
+            let page = Self::map(path.clone())?;
+            if page.join() {
+                return Ok(page);
+            }
+            // Retired: unmap without leaving (we never joined) and open the fresh file.
+            let words = page.words;
+            std::mem::forget(page);
+            // SAFETY: unmapping the page mapped just above; nothing borrows it.
+            unsafe { libc::munmap(words.as_ptr().cast(), PAGE) };
+            std::thread::yield_now();
+        }
+        Err(BusError::Setup {
+            what: format!("open doorbell `{}`", path.display()),
+            detail: "the file stays retired (its last user died while removing it?)".into(),
+        })
+    }
+
+    fn join(&self) -> bool {
+        let users = &self.words().users;
+        let mut now = users.load(Ordering::SeqCst);
+        loop {
+            if now & RETIRED != 0 {
+                return false;
+            }
+            match users.compare_exchange_weak(now, now + 1, Ordering::SeqCst, Ordering::SeqCst) {
+                Ok(_) => return true,
+                Err(seen) => now = seen,
+            }
+        }
+    }
+
+    /// Leaves the page; true if this was the last user, who then removes the file.
+    fn leave(&self) -> bool {
+        let users = &self.words().users;
+        let mut now = users.load(Ordering::SeqCst);
+        loop {
+            let next = if now & !RETIRED <= 1 {
+                RETIRED
+            } else {
+                now - 1
+            };
+            match users.compare_exchange_weak(now, next, Ordering::SeqCst, Ordering::SeqCst) {
+                Ok(_) => return next == RETIRED,
+                Err(seen) => now = seen,
+            }
+        }
+    }
+
+    fn map(path: PathBuf) -> Result<Self, BusError> {
         let fail = |source: std::io::Error| BusError::Setup {
             what: format!("open doorbell `{}`", path.display()),
             detail: source.to_string(),
@@ -101,6 +159,11 @@ impl Page {
 
 impl Drop for Page {
     fn drop(&mut self) {
+        if self.leave() {
+            // Nobody can have created another file at this path: the retired one was there
+            // until now, so openers found it (and moved on) instead of creating one.
+            let _ = std::fs::remove_file(&self.path);
+        }
         // SAFETY: unmapping the page this struct mapped; nothing borrows it any more.
         unsafe { libc::munmap(self.words.as_ptr().cast(), PAGE) };
     }
@@ -571,10 +634,41 @@ mod tests {
         assert_eq!(other.value(), 0);
         let name = a.path().file_name().unwrap().to_string_lossy().into_owned();
         assert!(name.starts_with(&files.0.prefix), "{name}");
-        drop((a, b, other));
+        drop(a);
+        assert!(a_path_exists(&files.0, &name));
+        drop((b, other));
+        // The last user removed the file; a new opener starts from a fresh one.
+        assert!(!a_path_exists(&files.0, &name));
+        let again = Doorbell::open(&files.0, "frame").unwrap();
+        assert_eq!(again.value(), 0);
+        // A process that dies holding a bell leaves its file to purge.
+        std::mem::forget(again);
         let removed = crate::liveness::purge(&files.0).unwrap();
         assert!(removed.shm_files.contains(&name), "{removed:?}");
         assert!(crate::liveness::leftovers(&files.0).unwrap().is_empty());
+    }
+
+    fn a_path_exists(config: &BusConfig, name: &str) -> bool {
+        crate::liveness::leftovers(config)
+            .unwrap()
+            .shm_files
+            .iter()
+            .any(|f| f == name)
+    }
+
+    #[test]
+    fn a_retired_page_is_not_joined() {
+        let files = run();
+        let a = Doorbell::open(&files.0, "frame").unwrap();
+        a.ring();
+        // The interleaving where an opener maps the file just before its last user retires
+        // it: the opener must not join the retired page.
+        let late = Page::map(a.path().to_path_buf()).unwrap();
+        drop(a);
+        assert!(!late.join());
+        std::mem::forget(late);
+        let fresh = Doorbell::open(&files.0, "frame").unwrap();
+        assert_eq!(fresh.value(), 0);
     }
 
     #[test]
@@ -604,7 +698,11 @@ mod tests {
     fn the_deadline_ends_a_sleep() {
         let files = run();
         let bell = Doorbell::open(&files.0, "frame").unwrap();
-        let entries = [WaitEntry::new(bell.word(), bell.value(), Sharing::Processes)];
+        let entries = [WaitEntry::new(
+            bell.word(),
+            bell.value(),
+            Sharing::Processes,
+        )];
         let slept = futex_waitv(&entries, monotonic_deadline(Duration::from_millis(1))).unwrap();
         assert_eq!(slept, Slept::TimedOut);
     }

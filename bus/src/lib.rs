@@ -5,12 +5,15 @@
 //! [`Bus::join`] from a [`BusConfig`] that the orchestrator hands to it, opens typed ports for
 //! the [`topics`] it needs, and sleeps in a [`WaitSet`] until one of them has data.
 
+pub mod baseline;
+pub mod bell;
 pub mod clock;
 pub mod config;
 pub mod liveness;
 pub mod logging;
 pub mod messages;
 pub mod port;
+pub mod probe;
 pub mod topics;
 pub mod validate;
 pub mod waiter;
@@ -20,7 +23,7 @@ pub use messages::*;
 pub use port::{Publisher, SlicePublisher, SliceSubscriber, SliceView, Subscriber};
 pub use topics::{MessageTopic, SliceTopic};
 pub use validate::{ReceiveStats, Rejection, Validate};
-pub use waiter::{WaitSet, Waiter, Wake, Wakeup};
+pub use waiter::{WaitSet, Waiter, Wake, WakeMode, WakeSource, Wakeup};
 
 /// Everything that can go wrong on the bus. iceoryx2's own errors are kept as text: their types
 /// differ per call and none of them is actionable beyond "which call failed, and why".

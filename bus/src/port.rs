@@ -12,10 +12,12 @@ use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
+use crate::bell::Doorbell;
 use crate::clock::monotonic_ns;
 use crate::messages::{Limits, Meta, SCHEMA_VERSION};
 use crate::topics::{self, Message, MessageTopic, SliceTopic};
 use crate::validate::{ReceiveStats, Rejection, Validate};
+use crate::waiter::WakeSource;
 use crate::{Bus, BusError, io_err, setup_err};
 
 /// Fills in the [`Meta`] of outgoing messages.
@@ -57,11 +59,28 @@ impl Gaps {
     }
 }
 
-fn notify(notifier: &Notifier<ipc::Service>) -> Result<(), BusError> {
-    notifier
-        .notify_with_custom_event_id(EventId::new(topics::EVENT_SAMPLE))
-        .map(|_| ())
-        .map_err(|e| io_err("notify", e))
+/// The publishing end of a topic's wake-up path. Subscribers sleep on the topic's doorbell, not
+/// on iceoryx2's listeners: one futex wake per publish reaches them all (see [`crate::bell`]).
+/// The iceoryx2 notifier is kept so that iceoryx2 still reports this process's death to the
+/// listeners when its node is cleaned up.
+#[derive(Debug)]
+struct Herald {
+    bell: Doorbell,
+    _notifier: Notifier<ipc::Service>,
+}
+
+impl Herald {
+    fn new(bus: &Bus, topic: &str, limits: topics::TopicLimits) -> Result<Self, BusError> {
+        Ok(Self {
+            _notifier: notifier(bus, topic, limits)?,
+            bell: Doorbell::open(bus.config(), topic)?,
+        })
+    }
+
+    fn announce(&self) -> Result<(), BusError> {
+        self.bell.ring();
+        Ok(())
+    }
 }
 
 fn notifier(
@@ -90,7 +109,7 @@ fn listener(
 #[derive(Debug)]
 pub struct Publisher<T: MessageTopic> {
     port: IoxPublisher<ipc::Service, T::Msg, ()>,
-    notifier: Notifier<ipc::Service>,
+    herald: Herald,
     stamp: Stamp,
 }
 
@@ -100,10 +119,10 @@ impl<T: MessageTopic> Publisher<T> {
             .publisher_builder()
             .create()
             .map_err(|e| setup_err(format!("create publisher on `{}`", T::NAME), e))?;
-        let notifier = notifier(bus, T::NAME, T::limits(bus.config().robots as usize))?;
+        let herald = Herald::new(bus, T::NAME, T::limits(bus.config().robots as usize))?;
         Ok(Self {
             port,
-            notifier,
+            herald,
             stamp: Stamp { sender, seq: 0 },
         })
     }
@@ -122,7 +141,7 @@ impl<T: MessageTopic> Publisher<T> {
             .write_payload(msg)
             .send()
             .map_err(|e| io_err("send", e))?;
-        notify(&self.notifier)
+        self.herald.announce()
     }
 
     /// Delivers history to subscribers that connected since the last send.
@@ -137,7 +156,7 @@ impl<T: MessageTopic> Publisher<T> {
 #[derive(Debug)]
 pub struct SlicePublisher<T: SliceTopic> {
     port: IoxPublisher<ipc::Service, [T::Entry], T::Header>,
-    notifier: Notifier<ipc::Service>,
+    herald: Herald,
     stamp: Stamp,
     max_len: usize,
 }
@@ -151,10 +170,10 @@ impl<T: SliceTopic> SlicePublisher<T> {
             .initial_max_slice_len(max_len)
             .create()
             .map_err(|e| setup_err(format!("create publisher on `{}`", T::NAME), e))?;
-        let notifier = notifier(bus, T::NAME, T::limits(robots))?;
+        let herald = Herald::new(bus, T::NAME, T::limits(robots))?;
         Ok(Self {
             port,
-            notifier,
+            herald,
             stamp: Stamp { sender, seq: 0 },
             max_len,
         })
@@ -212,15 +231,17 @@ impl<T: SliceTopic> SlicePublisher<T> {
         *sample.user_header_mut() = h;
         let sample = sample.write_from_fn(entry);
         sample.send().map_err(|e| io_err("send", e))?;
-        notify(&self.notifier)
+        self.herald.announce()
     }
 }
 
-/// Receives fixed-size messages of topic `T`, validated. Its listener wakes a [`crate::WaitSet`].
+/// Receives fixed-size messages of topic `T`, validated. Its topic's doorbell wakes a
+/// [`crate::WaitSet`].
 #[derive(Debug)]
 pub struct Subscriber<T: MessageTopic> {
     port: IoxSubscriber<ipc::Service, T::Msg, ()>,
     listener: Listener<ipc::Service>,
+    wake: WakeSource,
     limits: Limits,
     stats: ReceiveStats,
     gaps: Gaps,
@@ -236,6 +257,7 @@ impl<T: MessageTopic> Subscriber<T> {
         Ok(Self {
             port,
             listener,
+            wake: WakeSource::new(bus.config(), T::NAME)?,
             limits: bus.limits(),
             stats: ReceiveStats::default(),
             gaps: Gaps::default(),
@@ -245,6 +267,7 @@ impl<T: MessageTopic> Subscriber<T> {
     /// Takes every queued sample; calls `accept` with a copy of each valid one, in arrival
     /// order. Invalid samples are counted and skipped. Returns how many were accepted.
     pub fn drain(&self, mut accept: impl FnMut(T::Msg)) -> Result<usize, BusError> {
+        self.wake.mark_seen();
         let mut n = 0;
         while let Some(sample) = self.port.receive().map_err(|e| io_err("receive", e))? {
             // A copy first: the check and the use then see the same bytes.
@@ -340,6 +363,7 @@ impl<'a, T: SliceTopic> SliceView<'a, T> {
 pub struct SliceSubscriber<T: SliceTopic> {
     port: IoxSubscriber<ipc::Service, [T::Entry], T::Header>,
     listener: Listener<ipc::Service>,
+    wake: WakeSource,
     limits: Limits,
     stats: ReceiveStats,
     gaps: Gaps,
@@ -355,6 +379,7 @@ impl<T: SliceTopic> SliceSubscriber<T> {
         Ok(Self {
             port,
             listener,
+            wake: WakeSource::new(bus.config(), T::NAME)?,
             limits: bus.limits(),
             stats: ReceiveStats::default(),
             gaps: Gaps::default(),
@@ -364,6 +389,7 @@ impl<T: SliceTopic> SliceSubscriber<T> {
     /// Takes every queued sample; calls `accept` for each one whose header is valid, in
     /// arrival order, while the sample is borrowed. Returns how many were accepted.
     pub fn drain(&self, mut accept: impl FnMut(&SliceView<'_, T>)) -> Result<usize, BusError> {
+        self.wake.mark_seen();
         let mut n = 0;
         while let Some(sample) = self.port.receive().map_err(|e| io_err("receive", e))? {
             let header = *sample.user_header();
@@ -407,10 +433,18 @@ impl<T: MessageTopic> crate::waiter::Wakeup for Subscriber<T> {
     fn listener(&self) -> &Listener<ipc::Service> {
         &self.listener
     }
+
+    fn wake_source(&self) -> &WakeSource {
+        &self.wake
+    }
 }
 
 impl<T: SliceTopic> crate::waiter::Wakeup for SliceSubscriber<T> {
     fn listener(&self) -> &Listener<ipc::Service> {
         &self.listener
+    }
+
+    fn wake_source(&self) -> &WakeSource {
+        &self.wake
     }
 }

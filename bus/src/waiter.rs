@@ -1,23 +1,70 @@
 //! Sleeping until a topic has data.
 //!
-//! Processes never busy-poll: with more processes than cores, a spinning process steals the
-//! slice of the one it waits for (about 4 ms per hop on this 2-core machine). They sleep in an
-//! iceoryx2 WaitSet on the listeners of their subscribers. Every wake-up drains the listeners
-//! that fired, because an undrained listener keeps the WaitSet awake at 100 % CPU.
+//! Processes never busy-poll by default: with more processes than cores, a spinning process
+//! steals the slice of the one it waits for (about 4 ms per hop on this 2-core machine). They
+//! sleep on the [doorbells](crate::bell) of their subscribers' topics: one `futex_waitv` per
+//! sleep, woken by one `FUTEX_WAKE` per publish for all subscribers of a topic (iceoryx2's own
+//! event path needs a datagram per listener and three system calls per wake-up).
+//!
+//! [`WakeMode::Hybrid`] first spins briefly, if the run has a spinning slot free (one per core
+//! beyond the first) and if recent waits were answered within the spin; otherwise it sleeps
+//! at once. [`WakeMode::Spin`] never sleeps and is for measurements only.
 
-use std::time::Duration;
+use std::cell::Cell;
+use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 
+use crate::bell::{
+    self, Doorbell, MAX_WAIT_ENTRIES, RunBell, Sharing, Slept, SpinBudget, WaitEntry, termination,
+};
 use crate::topics::EVENT_PEER_DIED;
-use crate::{BusError, io_err, setup_err};
+use crate::{BusConfig, BusError, io_err};
 
-/// Something with a listener to sleep on: the subscribers of this crate.
+/// The wake-up end of a subscriber: its topic's doorbell and the last value it has seen.
+#[derive(Debug)]
+pub struct WakeSource {
+    bell: Doorbell,
+    run: RunBell,
+    seen: Cell<u32>,
+}
+
+impl WakeSource {
+    /// The wake-up end for a subscriber of `topic`; what was published before counts as seen.
+    pub(crate) fn new(config: &BusConfig, topic: &str) -> Result<Self, BusError> {
+        let bell = Doorbell::open(config, topic)?;
+        let seen = Cell::new(bell.value());
+        Ok(Self {
+            bell,
+            run: RunBell::open(config)?,
+            seen,
+        })
+    }
+
+    /// Called by the subscriber before it takes its samples: every publish rung before this
+    /// point is in the queue it is about to read, so it need not wake a later wait.
+    pub(crate) fn mark_seen(&self) {
+        self.seen.set(self.bell.value());
+    }
+
+    fn changed(&self) -> bool {
+        self.bell.value() != self.seen.get()
+    }
+
+    /// Takes the news: true if the bell rang since it was last looked at.
+    fn take(&self) -> bool {
+        let now = self.bell.value();
+        now != self.seen.replace(now)
+    }
+}
+
+/// Something to sleep on: the subscribers of this crate.
 pub trait Wakeup {
-    /// The listener that its publishers notify.
+    /// The iceoryx2 listener of the subscriber's topic, where iceoryx2 reports dead peers.
     fn listener(&self) -> &Listener<ipc::Service>;
+    /// The doorbell its publishers ring.
+    fn wake_source(&self) -> &WakeSource;
 }
 
 /// Why [`Waiter::wait`] returned.
@@ -44,21 +91,41 @@ impl Wake {
     }
 }
 
-/// An iceoryx2 WaitSet. Attach sources with [`WaitSet::attach`]; the resulting [`Waiter`]
+/// How a [`Waiter`] waits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WakeMode {
+    /// Sleep on the doorbells at once.
+    #[default]
+    Blocking,
+    /// Spin for a short, adaptive time if a spinning slot of the run is free, then sleep.
+    Hybrid,
+    /// Never sleep (measurements only: it burns a core).
+    Spin,
+}
+
+/// A set of wake-up sources. Attach sources with [`WaitSet::attach`]; the resulting [`Waiter`]
 /// borrows both, so a source cannot be dropped while attached.
 #[derive(Debug)]
 pub struct WaitSet {
-    inner: iceoryx2::waitset::WaitSet<ipc::Service>,
+    mode: WakeMode,
 }
 
 impl WaitSet {
-    /// A new, empty wait set that reports SIGTERM/SIGINT as [`Wake::Terminate`].
+    /// A new, empty wait set that sleeps ([`WakeMode::Blocking`]) and reports SIGTERM/SIGINT as
+    /// [`Wake::Terminate`].
     pub fn new() -> Result<Self, BusError> {
-        let inner = WaitSetBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
-            .create::<ipc::Service>()
-            .map_err(|e| setup_err("create wait set", e))?;
-        Ok(Self { inner })
+        Self::with_mode(WakeMode::default())
+    }
+
+    /// A new, empty wait set that waits as `mode` says.
+    pub fn with_mode(mode: WakeMode) -> Result<Self, BusError> {
+        termination::install();
+        Ok(Self { mode })
+    }
+
+    /// How this set waits.
+    pub fn mode(&self) -> WakeMode {
+        self.mode
     }
 
     /// Attaches `sources` (at most 64); their order gives the bits of [`Wake::Ready`].
@@ -66,80 +133,392 @@ impl WaitSet {
         &'w self,
         sources: &[&'a dyn Wakeup],
     ) -> Result<Waiter<'w, 'a>, BusError> {
-        if sources.len() > 64 {
+        if sources.len() > 64 || 2 * sources.len() + 2 > MAX_WAIT_ENTRIES {
             return Err(BusError::Config(format!(
                 "{} wake-up sources, at most 64",
                 sources.len()
             )));
         }
-        let mut attached = Vec::with_capacity(sources.len());
-        for source in sources {
-            let listener = source.listener();
-            let guard = self
-                .inner
-                .attach_notification(listener)
-                .map_err(|e| setup_err("attach listener to wait set", e))?;
-            attached.push((guard, listener));
-        }
+        let alarm_seen = Cell::new(sources.first().map_or(0, |s| {
+            s.wake_source()
+                .run
+                .word()
+                .load(std::sync::atomic::Ordering::SeqCst)
+        }));
         Ok(Waiter {
             set: self,
-            attached,
+            sources: sources.to_vec(),
+            alarm_seen,
+            budget: Cell::new(SpinBudget::default()),
         })
     }
 }
 
-type Guard<'w, 'a> = iceoryx2::waitset::WaitSetGuard<'w, 'a, ipc::Service>;
-
 /// Sources attached to a [`WaitSet`].
 pub struct Waiter<'w, 'a> {
     set: &'w WaitSet,
-    attached: Vec<(Guard<'w, 'a>, &'a Listener<ipc::Service>)>,
+    sources: Vec<&'a dyn Wakeup>,
+    alarm_seen: Cell<u32>,
+    budget: Cell<SpinBudget>,
 }
 
 impl std::fmt::Debug for Waiter<'_, '_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Waiter")
-            .field("sources", &self.attached.len())
+            .field("sources", &self.sources.len())
+            .field("mode", &self.set.mode)
             .finish()
     }
 }
 
+/// Points of the sleeping protocol, for tests that force an interleaving.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Step {
+    /// Sources and signals were checked and found quiet.
+    Checked,
+    /// The waiter counts itself among the sleepers of every bell.
+    Registered,
+    /// The words were read a last time; next is the sleep.
+    Rechecked,
+}
+
 impl Waiter<'_, '_> {
     /// Sleeps until a source fires, `timeout` passes or a termination signal arrives. The
-    /// listeners that fired are drained before returning; their samples wait in the
-    /// subscribers, to be taken with `drain`.
+    /// samples wait in the subscribers, to be taken with `drain`.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, BusError> {
-        let mut sources = 0u64;
-        let mut peer_died = false;
-        let mut failure = None;
-        let result = self.set.inner.wait_and_process_once_with_timeout(
-            |id| {
-                for (k, (guard, listener)) in self.attached.iter().enumerate() {
-                    if id.has_event_from(guard) {
-                        sources |= 1 << k;
-                        let drained = listener.try_wait(|activation| {
-                            if activation.id == EventId::new(EVENT_PEER_DIED) {
-                                peer_died = true;
-                            }
-                        });
-                        if let Err(e) = drained {
-                            failure = Some(e);
-                        }
+        self.wait_observed(timeout, |_| {})
+    }
+
+    pub(crate) fn wait_observed(
+        &self,
+        timeout: Duration,
+        mut at: impl FnMut(Step),
+    ) -> Result<Wake, BusError> {
+        let deadline = Instant::now().checked_add(timeout);
+        let deadline_ts = bell::monotonic_deadline(timeout);
+        let mut spun = false;
+        loop {
+            // The signal word first: a request that lands after the check changes it, and
+            // the sleep below then does not begin.
+            let signal_seen = termination::word().load(std::sync::atomic::Ordering::SeqCst);
+            if termination::take() {
+                return Ok(Wake::Terminate);
+            }
+            if let Some(wake) = self.take_ready()? {
+                return Ok(wake);
+            }
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                return self.timed_out();
+            }
+            match self.set.mode {
+                WakeMode::Spin => {
+                    let _ = bell::spin_until(bell::MAX_SPIN_NS, || self.any_changed());
+                    continue;
+                }
+                WakeMode::Hybrid if !spun => {
+                    spun = true;
+                    if self.spin_once(deadline) {
+                        continue;
                     }
                 }
-                CallbackProgression::Continue
-            },
-            timeout,
-        );
-        if let Some(e) = failure {
-            return Err(io_err("drain listener", e));
-        }
-        match result.map_err(|e| io_err("wait", e))? {
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => {
-                Ok(Wake::Terminate)
+                _ => {}
             }
-            _ if sources != 0 => Ok(Wake::Ready { sources, peer_died }),
-            _ => Ok(Wake::Timeout),
+            at(Step::Checked);
+            self.register(1);
+            at(Step::Registered);
+            if self.any_changed() || self.alarm_changed() {
+                self.register(-1);
+                continue;
+            }
+            at(Step::Rechecked);
+            let slept = self.sleep(signal_seen, deadline_ts);
+            self.register(-1);
+            match slept? {
+                Slept::Woken | Slept::TimedOut | Slept::Interrupted => {}
+            }
         }
+    }
+
+    /// One adaptive spin; true if a source fired during it.
+    fn spin_once(&self, deadline: Option<Instant>) -> bool {
+        let Some(first) = self.sources.first() else {
+            return false;
+        };
+        let Some(_slot) = first.wake_source().run.try_spin(bell::spin_slots()) else {
+            return false;
+        };
+        let mut budget = self.budget.get();
+        let mut allowance = budget.allowance();
+        if let Some(d) = deadline {
+            let left = d.saturating_duration_since(Instant::now()).as_nanos() as u64;
+            allowance = allowance.min(left);
+        }
+        if allowance == 0 {
+            self.budget.set(budget);
+            return false;
+        }
+        let hit = bell::spin_until(allowance, || self.any_changed());
+        match hit {
+            Some(spent) => budget.hit(spent),
+            None => budget.miss(),
+        }
+        self.budget.set(budget);
+        hit.is_some()
+    }
+
+    fn any_changed(&self) -> bool {
+        self.sources.iter().any(|s| s.wake_source().changed())
+    }
+
+    fn alarm_changed(&self) -> bool {
+        self.sources.first().is_some_and(|s| {
+            s.wake_source()
+                .run
+                .word()
+                .load(std::sync::atomic::Ordering::SeqCst)
+                != self.alarm_seen.get()
+        })
+    }
+
+    /// Sources whose bell rang, and dead peers if the run's alarm rang.
+    fn take_ready(&self) -> Result<Option<Wake>, BusError> {
+        let mut sources = 0u64;
+        for (k, s) in self.sources.iter().enumerate() {
+            if s.wake_source().take() {
+                sources |= 1 << k;
+            }
+        }
+        let mut peer_died = false;
+        if self.alarm_changed() {
+            if let Some(first) = self.sources.first() {
+                self.alarm_seen.set(
+                    first
+                        .wake_source()
+                        .run
+                        .word()
+                        .load(std::sync::atomic::Ordering::SeqCst),
+                );
+            }
+            let (dead, died) = self.dead_peers()?;
+            sources |= dead;
+            peer_died = died;
+        }
+        Ok((sources != 0 || peer_died).then_some(Wake::Ready { sources, peer_died }))
+    }
+
+    /// Drains the iceoryx2 listeners, where iceoryx2 reports the peers it cleaned up. Only
+    /// on an alarm or a timeout: it costs two system calls per source.
+    fn dead_peers(&self) -> Result<(u64, bool), BusError> {
+        let mut sources = 0u64;
+        let mut died = false;
+        for (k, s) in self.sources.iter().enumerate() {
+            s.listener()
+                .try_wait(|activation| {
+                    if activation.id == EventId::new(EVENT_PEER_DIED) {
+                        died = true;
+                        sources |= 1 << k;
+                    }
+                })
+                .map_err(|e| io_err("drain listener", e))?;
+        }
+        Ok((sources, died))
+    }
+
+    fn timed_out(&self) -> Result<Wake, BusError> {
+        let (sources, peer_died) = self.dead_peers()?;
+        Ok(if peer_died {
+            Wake::Ready { sources, peer_died }
+        } else {
+            Wake::Timeout
+        })
+    }
+
+    fn register(&self, delta: i32) {
+        let add = |w: &std::sync::atomic::AtomicU32| {
+            if delta > 0 {
+                w.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            } else {
+                w.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+            }
+        };
+        for s in &self.sources {
+            add(s.wake_source().bell.sleepers());
+        }
+        if let Some(first) = self.sources.first() {
+            add(first.wake_source().run.sleepers());
+        }
+    }
+
+    fn sleep(&self, signal_seen: u32, deadline: Option<libc::timespec>) -> Result<Slept, BusError> {
+        let mut entries = Vec::with_capacity(self.sources.len() + 2);
+        for s in &self.sources {
+            let w = s.wake_source();
+            entries.push(WaitEntry::new(
+                w.bell.word(),
+                w.seen.get(),
+                Sharing::Processes,
+            ));
+        }
+        if let Some(first) = self.sources.first() {
+            entries.push(WaitEntry::new(
+                first.wake_source().run.word(),
+                self.alarm_seen.get(),
+                Sharing::Processes,
+            ));
+        }
+        entries.push(WaitEntry::new(
+            termination::word(),
+            signal_seen,
+            Sharing::Private,
+        ));
+        bell::futex_waitv(&entries, deadline)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+    use crate::topics::ReportTopic;
+    use crate::{Bus, REPORT_TICK, RobotReport};
+
+    struct Files(BusConfig);
+    impl Drop for Files {
+        fn drop(&mut self) {
+            let _ = crate::liveness::purge(&self.0);
+        }
+    }
+
+    fn report() -> RobotReport {
+        RobotReport {
+            kind: REPORT_TICK,
+            ..Default::default()
+        }
+    }
+
+    /// Publishes at every point of the waiter's protocol in turn (before the wait, after the
+    /// quiet check, after registering, after the last re-read), in both sleeping modes: every
+    /// schedule must end in Ready with the sample there. The schedule is forced, not raced.
+    #[test]
+    fn no_wake_up_is_lost_whatever_the_interleaving() {
+        let files = Files(BusConfig::unique(&std::env::temp_dir(), 2).unwrap());
+        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let _services = bus.create_services().unwrap();
+        let inbox = bus.subscriber::<ReportTopic>().unwrap();
+        let mut outbox = bus.publisher::<ReportTopic>(1).unwrap();
+        for mode in [WakeMode::Blocking, WakeMode::Hybrid] {
+            let set = WaitSet::with_mode(mode).unwrap();
+            let waiter = set.attach(&[&inbox]).unwrap();
+            for round in 0..64u32 {
+                let point = round % 4;
+                if point == 0 {
+                    outbox.send(report()).unwrap();
+                }
+                let mut sent = point == 0;
+                let wake = waiter
+                    .wait_observed(Duration::from_secs(600), |step| {
+                        let due = matches!(
+                            (point, step),
+                            (1, Step::Checked) | (2, Step::Registered) | (3, Step::Rechecked)
+                        );
+                        if due && !sent {
+                            outbox.send(report()).unwrap();
+                            sent = true;
+                        }
+                    })
+                    .unwrap();
+                assert!(wake.is_ready(0), "round {round}, point {point}: {wake:?}");
+                assert_eq!(inbox.drain(|_| {}).unwrap(), 1, "round {round}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_drained_sample_does_not_wake_again_and_the_timeout_holds() {
+        let files = Files(BusConfig::unique(&std::env::temp_dir(), 2).unwrap());
+        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let _services = bus.create_services().unwrap();
+        let inbox = bus.subscriber::<ReportTopic>().unwrap();
+        let mut outbox = bus.publisher::<ReportTopic>(1).unwrap();
+        let set = WaitSet::new().unwrap();
+        let waiter = set.attach(&[&inbox]).unwrap();
+        outbox.send(report()).unwrap();
+        assert_eq!(inbox.drain(|_| {}).unwrap(), 1);
+        assert_eq!(
+            waiter.wait(Duration::from_millis(2)).unwrap(),
+            Wake::Timeout
+        );
+        assert_eq!(waiter.wait(Duration::ZERO).unwrap(), Wake::Timeout);
+    }
+
+    #[test]
+    fn a_peer_death_alarm_wakes_the_waiter() {
+        let files = Files(BusConfig::unique(&std::env::temp_dir(), 2).unwrap());
+        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let _services = bus.create_services().unwrap();
+        let inbox = bus.subscriber::<ReportTopic>().unwrap();
+        let set = WaitSet::new().unwrap();
+        let waiter = set.attach(&[&inbox]).unwrap();
+        // Nobody died, so the listeners report nothing: the alarm is taken and the wait goes
+        // on to its timeout.
+        crate::bell::announce_peer_death(&files.0).unwrap();
+        assert!(waiter.alarm_changed());
+        assert_eq!(
+            waiter.wait(Duration::from_millis(1)).unwrap(),
+            Wake::Timeout
+        );
+        assert!(!waiter.alarm_changed());
+    }
+
+    /// Run by itself in a child process (see `termination_ends_a_wait`): raises SIGTERM.
+    #[test]
+    #[ignore = "raises SIGTERM in its own process; run through termination_ends_a_wait"]
+    fn termination_child() {
+        let files = Files(BusConfig::unique(&std::env::temp_dir(), 2).unwrap());
+        let bus = Bus::join(&files.0, "robot-0").unwrap();
+        let _services = bus.create_services().unwrap();
+        let inbox = bus.subscriber::<ReportTopic>().unwrap();
+        let set = WaitSet::new().unwrap();
+        let waiter = set.attach(&[&inbox]).unwrap();
+        // Delivered before the wait: the request is kept and ends the wait at once.
+        // SAFETY: raising a signal whose handler this module installed.
+        assert_eq!(unsafe { libc::raise(libc::SIGTERM) }, 0);
+        assert_eq!(
+            waiter.wait(Duration::from_secs(600)).unwrap(),
+            Wake::Terminate
+        );
+        // Delivered while another thread sleeps: the handler's word ends the sleep.
+        std::thread::scope(|s| {
+            let sleeper = s.spawn(|| {
+                let set = WaitSet::new().unwrap();
+                let inbox = bus.subscriber::<ReportTopic>().unwrap();
+                let waiter = set.attach(&[&inbox]).unwrap();
+                waiter.wait(Duration::from_secs(600)).unwrap()
+            });
+            // SAFETY: as above; the signal goes to the process, whichever thread runs it.
+            assert_eq!(unsafe { libc::kill(libc::getpid(), libc::SIGTERM) }, 0);
+            assert_eq!(sleeper.join().unwrap(), Wake::Terminate);
+        });
+    }
+
+    #[test]
+    fn termination_ends_a_wait() {
+        let exe = std::env::current_exe().unwrap();
+        let out = std::process::Command::new(exe)
+            .args([
+                "--exact",
+                "waiter::tests::termination_child",
+                "--ignored",
+                "--test-threads=1",
+            ])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{text}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(text.contains("1 passed"), "{text}");
     }
 }
