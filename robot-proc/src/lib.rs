@@ -13,6 +13,7 @@ pub use controller::{
     RobotParams, Sensing, Status, TickError,
 };
 pub use nav::{
-    GridSpec, Map, NavConfig, Navigator, OccupancyGrid, Path, PlanError, Point, Segment,
+    DistanceField, GridSpec, Map, NavConfig, Navigator, OccupancyGrid, Path, PlanError, Point,
+    Segment,
 };
 pub use resources::{ProcessResources, ResourceError, ResourceProbe};

@@ -385,7 +385,7 @@ impl OccupancyGrid {
         out
     }
 
-    fn check_point(&self, p: Point, which: &'static str) -> Result<Point, PlanError> {
+    pub(super) fn check_point(&self, p: Point, which: &'static str) -> Result<Point, PlanError> {
         if !(p.0.is_finite() && p.1.is_finite()) {
             return Err(PlanError::NotFinite { which });
         }
@@ -397,7 +397,7 @@ impl OccupancyGrid {
 
     /// The cell for `p`, moved to the nearest free centre in clear sight if needed (optionally
     /// restricted to one component). Returns the cell and whether it was moved.
-    fn snap(&self, p: Point, component: Option<u32>) -> Option<(u32, bool)> {
+    pub(super) fn snap(&self, p: Point, component: Option<u32>) -> Option<(u32, bool)> {
         let wanted =
             |cell: usize| self.free[cell] && component.is_none_or(|c| self.component[cell] == c);
         let (col0, row0) = self.cell_coords(p);
@@ -446,7 +446,7 @@ impl OccupancyGrid {
 
     /// Free neighbours of a free cell with their move cost; diagonals need both side cells
     /// free so the robot never cuts a wall's corner.
-    fn successors(&self, cell: u32) -> impl Iterator<Item = (u32, u64)> + '_ {
+    pub(super) fn successors(&self, cell: u32) -> impl Iterator<Item = (u32, u64)> + '_ {
         let cols = self.cols as i64;
         let rows = self.rows as i64;
         let (col, row) = (cell as i64 % cols, cell as i64 / cols);

@@ -2,11 +2,13 @@
 //! [`Navigator`] that follows a path and replans only when the goal moves or the robot is stuck,
 //! so that a tick costs microseconds and a plan is made once per goal change.
 
+mod field;
 mod geometry;
 mod grid;
 
 use std::sync::Arc;
 
+pub use field::DistanceField;
 pub use geometry::{
     Map, MapError, Point, Segment, distance, point_segment_distance, segment_distance,
     segments_intersect,
