@@ -392,8 +392,8 @@ impl Controller {
             .nearest_target
             .and_then(|id| self.memory.get(id).map(|f| (id, f.position)))
             .filter(|(id, _)| !self.unreachable.contains(id));
-        let committed = current
-            .is_some_and(|(id, at)| distance(here, at) <= self.reach(self.radius_of(id)));
+        let committed =
+            current.is_some_and(|(id, at)| distance(here, at) <= self.reach(self.radius_of(id)));
         if current.is_none() || (memory_changed && !committed) {
             self.nearest_target = self.choose_nearest(here);
         }

@@ -229,7 +229,11 @@ fn a_wide_fire_is_worked_from_outside_its_edge() {
     let mut c = controller(open_map(), 0, 1);
     let order = Order::Nearest;
     let log = world.run(&mut c, order, 3000, |w| w.fires.is_empty());
-    assert!(world.fires.is_empty(), "still burning after {} ticks", log.len());
+    assert!(
+        world.fires.is_empty(),
+        "still burning after {} ticks",
+        log.len()
+    );
     // It stood outside the burning disc (standoff from the edge), never inside it.
     assert!(
         world.closest_approach >= 4.0 + 0.7 * params().suppression_range - 1e-9,
