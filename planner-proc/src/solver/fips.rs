@@ -188,12 +188,15 @@ pub(crate) fn run(
     let (mut g, _) = greedy::best_greedy(pb);
     if opts.local_search {
         local::descend(&mut g, clock);
-        if pb.budget().is_none() {
+        let improved = if pb.budget().is_none() {
             let all: Vec<usize> = (0..n).collect();
             let robots = distinct_on_goals(&g, &all);
-            if local::reassign_optimally(&mut g, &robots) {
-                local::descend(&mut g, clock);
-            }
+            local::reassign_optimally(&mut g, &robots)
+        } else {
+            local::budget_seed(&mut g, &mut rng)
+        };
+        if improved {
+            local::descend(&mut g, clock);
         }
     }
     seeds.push(g.raw_assignment().to_vec());

@@ -39,6 +39,13 @@ fn best_move(ev: &Evaluator<'_>, i: usize) -> (f64, Option<usize>) {
     best
 }
 
+/// One budgeted reassignment from the current answer (used to polish the greedy seed).
+pub(crate) fn budget_seed(ev: &mut Evaluator<'_>, rng: &mut ChaCha8Rng) -> bool {
+    let limit = ev.problem().robots().min(3 * ev.problem().goals() / 2 + 16);
+    let robots = budget_candidates(ev, rng, limit);
+    reassign_optimally(ev, &robots)
+}
+
 /// Descent: repeated passes of best 1-move per robot and first-improvement swaps until no move
 /// improves `W` or the clock expires. Returns whether anything improved.
 pub(crate) fn descend(ev: &mut Evaluator<'_>, clock: &Clock) -> bool {
@@ -91,12 +98,10 @@ pub(crate) fn descend(ev: &mut Evaluator<'_>, clock: &Clock) -> bool {
     ev.value() > start_value + eps
 }
 
-/// Largest `assigned x idle x goals` for a full exchange pass; beyond it robots are sampled.
-const EXCHANGE_WORK: usize = 2_000_000;
-
 /// Budget exchange: an assigned robot leaves and an idle robot takes the best goal that the
 /// freed budget allows (a move pair that swaps cannot express when the goals differ). Applies
-/// the first improving exchange found; returns whether one was applied.
+/// the best exchange for the first robot that has an improving one; returns whether one was
+/// applied.
 fn exchange_pass(ev: &mut Evaluator<'_>, eps: f64) -> bool {
     let pb = ev.problem();
     let (assigned, idle): (Vec<usize>, Vec<usize>) =
@@ -104,37 +109,50 @@ fn exchange_pass(ev: &mut Evaluator<'_>, eps: f64) -> bool {
     if assigned.is_empty() || idle.is_empty() {
         return false;
     }
-    let avg = idle.iter().map(|&i| pb.candidates(i).len()).sum::<usize>() / idle.len();
-    let work = assigned.len() * idle.len() * avg.max(1);
-    let stride = work.div_ceil(EXCHANGE_WORK).max(1);
-    for (pos, &k) in assigned.iter().enumerate() {
-        if pos % stride != 0 {
-            continue;
+    let losses: Vec<f64> = assigned
+        .iter()
+        .map(|&k| ev.goal_of(k).map_or(0.0, |a| ev.loss_of_leaving(k, a)))
+        .collect();
+    let min_loss = losses.iter().copied().fold(f64::INFINITY, f64::min);
+    // Joins onto goals other than the leaver's do not depend on the leaver: list those that
+    // could beat the smallest loss once, best first, and scan it per leaver until the gain no
+    // longer covers that leaver's loss.
+    let mut joins: Vec<(f64, usize, usize)> = Vec::new();
+    for &i in &idle {
+        for &b in pb.candidates(i) {
+            let b = b as usize;
+            if ev.count(b) >= pb.capacity(b) {
+                continue;
+            }
+            let gain = ev.gain_of_joining(i, b);
+            if gain > min_loss + eps {
+                joins.push((gain, i, b));
+            }
         }
+    }
+    joins.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+    for (&k, &loss) in assigned.iter().zip(&losses) {
         let Some(a) = ev.goal_of(k) else { continue };
-        let loss = ev.loss_of_leaving(k, a);
         let freed = pb.cost(k, a);
-        // Survival of goal a without k, for an idle robot that would replace k there.
         let mut best: Option<(f64, usize, usize)> = None;
+        for &(gain, i, b) in &joins {
+            if gain - loss <= eps {
+                break;
+            }
+            if b != a && ev.budget_allows(pb.cost(i, b) - freed) {
+                best = Some((gain - loss, i, b));
+                break;
+            }
+        }
+        // Replacing k on its own goal: the joiner's gain is computed without k.
         for &i in &idle {
-            let costs = pb.cost_row(i);
-            for &b in pb.candidates(i) {
-                let b = b as usize;
-                if !ev.budget_allows(costs[b] - freed) {
-                    continue;
-                }
-                let gain = if b == a {
-                    // Joining a after k left: (value of a without k) -> with i.
-                    ev.gain_after_leaving(k, a, i)
-                } else {
-                    if ev.count(b) >= pb.capacity(b) {
-                        continue;
-                    }
-                    ev.gain_of_joining(i, b)
-                };
-                let delta = gain - loss;
-                if delta > eps && best.is_none_or(|(d, _, _)| delta > d) {
-                    best = Some((delta, i, b));
+            if pb.cost(i, a).is_finite() && pb.e(i, a) > 0.0 {
+                let delta = ev.gain_after_leaving(k, a, i) - loss;
+                if delta > eps
+                    && best.is_none_or(|(d, _, _)| delta > d)
+                    && ev.budget_allows(pb.cost(i, a) - freed)
+                {
+                    best = Some((delta, i, a));
                 }
             }
         }
@@ -179,11 +197,13 @@ const SCALE_MAX: f64 = (1u64 << 36) as f64;
 const FORBIDDEN: i64 = -(1i64 << 44);
 
 /// Reassigns `robots` (each idle or alone on its goal among them) optimally over all goals with
-/// free capacity, everyone else fixed. Only for problems without a budget. Returns whether `W`
-/// rose; otherwise the assignment is unchanged.
+/// free capacity, everyone else fixed: exact for that set because no two of them share a goal.
+/// Under a budget the Hungarian method runs on `gain - λ cost` and `λ` is bisected so that the
+/// set's cost fits what the others leave (a Lagrangian heuristic: the best fitting answer found
+/// is kept). Returns whether `W` rose; otherwise the assignment is unchanged.
 pub(crate) fn reassign_optimally(ev: &mut Evaluator<'_>, robots: &[usize]) -> bool {
     let pb = ev.problem();
-    if pb.budget().is_some() || robots.is_empty() || pb.goals() == 0 {
+    if robots.is_empty() || pb.goals() == 0 {
         return false;
     }
     let before: Vec<u32> = ev.raw_assignment().to_vec();
@@ -191,54 +211,140 @@ pub(crate) fn reassign_optimally(ev: &mut Evaluator<'_>, robots: &[usize]) -> bo
     for &i in robots {
         ev.apply_move(i, None);
     }
+    let left = pb
+        .budget()
+        .map(|b| crate::model::budget_limit(b) - ev.cost());
     let goals: Vec<usize> = (0..pb.goals())
         .filter(|&j| ev.count(j) < pb.capacity(j))
         .collect();
-    let rows = robots.len();
-    let cols = goals.len() + rows;
-    let mut gains = vec![0.0f64; rows * goals.len()];
-    let mut max_gain = 0.0f64;
+    let (rows, gcols) = (robots.len(), goals.len());
+    let mut gains = vec![f64::NEG_INFINITY; rows * gcols];
+    let mut costs = vec![0.0f64; rows * gcols];
+    let mut max_ratio = 0.0f64;
     for (r, &i) in robots.iter().enumerate() {
         for (c, &j) in goals.iter().enumerate() {
-            if pb.cost(i, j).is_finite() && pb.e(i, j) > 0.0 {
+            let cost = pb.cost(i, j);
+            if cost.is_finite() && pb.e(i, j) > 0.0 && left.is_none_or(|l| cost <= l) {
                 let g = ev.gain_of_joining(i, j);
-                gains[r * goals.len() + c] = g;
-                max_gain = max_gain.max(g);
-            } else {
-                gains[r * goals.len() + c] = f64::NEG_INFINITY;
+                gains[r * gcols + c] = g;
+                costs[r * gcols + c] = cost;
+                if cost > 0.0 {
+                    max_ratio = max_ratio.max(g / cost);
+                }
             }
         }
     }
-    if max_gain <= 0.0 {
+    // Optimal matching for price λ: (chosen column per row, total gain, total cost).
+    let solve = |lambda: f64| -> Option<(Vec<usize>, f64, f64)> {
+        let cols = gcols + rows;
+        let mut adjusted = vec![0.0f64; rows * gcols];
+        let mut max_v = 0.0f64;
+        for k in 0..rows * gcols {
+            adjusted[k] = gains[k] - lambda * costs[k];
+            max_v = max_v.max(adjusted[k]);
+        }
+        if max_v <= 0.0 {
+            return None;
+        }
+        let scale = SCALE_MAX / max_v;
+        let mut w = vec![0i64; rows * cols];
+        for r in 0..rows {
+            for c in 0..gcols {
+                let v = adjusted[r * gcols + c];
+                // Pairs worth nothing at this price are left out like ineligible ones.
+                w[r * cols + c] = if v > 0.0 {
+                    (v * scale).round() as i64
+                } else {
+                    FORBIDDEN
+                };
+            }
+        }
+        let (_, chosen) = kuhn_munkres(&Dense { rows, cols, w });
+        let (mut gain, mut cost) = (0.0, 0.0);
+        for (r, &c) in chosen.iter().enumerate() {
+            if c < gcols && adjusted[r * gcols + c] > 0.0 {
+                gain += gains[r * gcols + c];
+                cost += costs[r * gcols + c];
+            }
+        }
+        Some((chosen, gain, cost))
+    };
+    let fits = |cost: f64| left.is_none_or(|l| cost <= l);
+    let mut best: Option<(Vec<usize>, f64, f64)> = None;
+    let consider = |cand: Option<(Vec<usize>, f64, f64)>, best: &mut Option<_>| -> bool {
+        match cand {
+            Some(c) if fits(c.2) => {
+                let better = best
+                    .as_ref()
+                    .is_none_or(|b: &(Vec<usize>, f64, f64)| c.1 > b.1);
+                if better {
+                    *best = Some(c);
+                }
+                true
+            }
+            _ => false,
+        }
+    };
+    if !consider(solve(0.0), &mut best) && left.is_some() && max_ratio > 0.0 {
+        // Smallest price whose matching fits, by bisection on λ in [0, max gain/cost].
+        let (mut lo, mut hi) = (0.0, max_ratio);
+        for _ in 0..10 {
+            let mid = 0.5 * (lo + hi);
+            if consider(solve(mid), &mut best) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+    }
+    let Some((chosen, _, _)) = best else {
         ev.set_raw(&before);
         return false;
-    }
-    let scale = SCALE_MAX / max_gain;
-    let mut w = vec![0i64; rows * cols];
-    for r in 0..rows {
-        for c in 0..goals.len() {
-            let g = gains[r * goals.len() + c];
-            w[r * cols + c] = if g.is_finite() {
-                (g * scale).round() as i64
-            } else {
-                FORBIDDEN
-            };
-        }
-        // Columns goals.len().. are idle slots worth 0.
-    }
-    let (_, chosen) = kuhn_munkres(&Dense { rows, cols, w });
+    };
     for (r, &c) in chosen.iter().enumerate() {
-        if c < goals.len() && gains[r * goals.len() + c].is_finite() {
+        if c < gcols && gains[r * gcols + c].is_finite() {
             ev.apply_move(robots[r], Some(goals[c]));
         }
     }
     ev.recompute();
+    // The λ-matching leaves out pairs not worth their price; a greedy refill may use the rest.
+    if pb.budget().is_some() {
+        super::greedy::fill(ev, super::greedy::Rank::Ratio);
+    }
     if ev.value() > value_before + epsilon(ev) && ev.feasible() {
         true
     } else {
         ev.set_raw(&before);
         false
     }
+}
+
+/// Robots for a budgeted reassignment: one robot per occupied goal, then the idle robots with
+/// the best gain per cost, up to `limit` in all.
+fn budget_candidates(ev: &Evaluator<'_>, rng: &mut ChaCha8Rng, limit: usize) -> Vec<usize> {
+    let pb = ev.problem();
+    let mut out = distinct_goal_robots(ev, rng, usize::MAX);
+    out.retain(|&i| ev.goal_of(i).is_some());
+    let mut idle: Vec<(f64, usize)> = (0..pb.robots())
+        .filter(|&i| ev.goal_of(i).is_none())
+        .filter_map(|i| {
+            pb.candidates(i)
+                .iter()
+                .map(|&j| {
+                    let j = j as usize;
+                    let c = pb.cost(i, j).max(1e-12);
+                    ev.gain_of_joining(i, j) / c
+                })
+                .fold(None, |acc: Option<f64>, r| {
+                    Some(acc.map_or(r, |a| a.max(r)))
+                })
+                .map(|r| (r, i))
+        })
+        .collect();
+    idle.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let room = limit.saturating_sub(out.len());
+    out.extend(idle.iter().take(room).map(|&(_, i)| i));
+    out
 }
 
 /// A random set of robots, at most one per goal (idle robots always qualify), of size up to
@@ -248,7 +354,7 @@ fn distinct_goal_robots(ev: &Evaluator<'_>, rng: &mut ChaCha8Rng, limit: usize) 
     let mut order: Vec<usize> = (0..pb.robots()).collect();
     shuffle(&mut order, rng);
     let mut taken = vec![false; pb.goals()];
-    let mut out = Vec::with_capacity(limit);
+    let mut out = Vec::with_capacity(limit.min(pb.robots()));
     for i in order {
         if out.len() >= limit {
             break;
@@ -323,9 +429,13 @@ impl Ils {
         self.kicks += 1;
         ev.set_raw(&self.current);
         let eps = epsilon(ev);
-        let use_assignment = pb.budget().is_none() && rng.random_bool(0.3);
+        let use_assignment = rng.random_bool(0.3);
         let kind = rng.random_range(0..3u32);
-        if use_assignment {
+        if use_assignment && pb.budget().is_some() {
+            let limit = n.min(3 * pb.goals() / 2 + 16);
+            let robots = budget_candidates(ev, rng, limit);
+            reassign_optimally(ev, &robots);
+        } else if use_assignment {
             let limit = rng.random_range(n.min(pb.goals()).clamp(1, 8)..=n.min(pb.goals() + 8));
             let robots = distinct_goal_robots(ev, rng, limit);
             reassign_optimally(ev, &robots);
