@@ -257,10 +257,10 @@ impl RawWaiter<'_, '_> {
 }
 
 /// Runs `f` with `source`'s listener attached to a fresh iceoryx2 WaitSet.
-pub fn with_waitset<R>(
+pub fn with_waitset<R, E: From<BusError>>(
     source: &dyn RawListen,
-    f: impl FnOnce(&RawWaiter<'_, '_>) -> Result<R, BusError>,
-) -> Result<R, BusError> {
+    f: impl FnOnce(&RawWaiter<'_, '_>) -> Result<R, E>,
+) -> Result<R, E> {
     let set = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<ipc::Service>()

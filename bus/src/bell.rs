@@ -7,10 +7,16 @@
 //! if somebody sleeps on it, wakes every sleeper with one `FUTEX_WAKE`: a fan-out of one system
 //! call instead of one datagram per subscriber. iceoryx2's samples stay the data path.
 //!
-//! No wake-up is lost: a waiter announces itself in `sleepers` before it re-reads the word and
-//! sleeps only while the word still holds the value it last saw (the kernel compares it
-//! atomically with going to sleep); a publisher bumps the word before it reads `sleepers`. Both
-//! sides use sequentially consistent operations, so at least one of them sees the other.
+//! No wake-up is lost: a waiter announces itself (and the ring count it waits for) in the
+//! page's `sleep` word before it re-reads the ring word, and sleeps only while the ring word
+//! still holds the value it last saw (the kernel compares it atomically with going to sleep); a
+//! publisher bumps the ring word before it reads `sleep`. Both sides use sequentially
+//! consistent operations, so at least one of them sees the other.
+//!
+//! A waiter may ask for several rings at once (the lockstep orchestrator waits for a report
+//! from every robot): publishers then wake it only when the count is reached, not on every
+//! report. With several sleepers the page keeps the lowest target until the last one leaves,
+//! so a target can only be met early (a spurious wake-up), never late.
 //!
 //! A waiter sleeps in `futex_waitv` (Linux 5.16) on the words of all its sources, the run's
 //! alarm word (rung when dead peers were cleaned up, see [`announce_peer_death`]) and a
@@ -22,7 +28,7 @@ use std::os::fd::AsRawFd;
 use std::os::unix::fs::OpenOptionsExt;
 use std::path::PathBuf;
 use std::ptr::NonNull;
-use std::sync::atomic::{AtomicBool, AtomicU32, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use crate::{BusConfig, BusError};
@@ -36,8 +42,9 @@ const PAGE: usize = 4096;
 struct Words {
     /// Bumped after every publish; wraps.
     ring: AtomicU32,
-    /// Processes that may be asleep on `ring` (they register before their last check).
-    sleepers: AtomicU32,
+    _pad: u32,
+    /// Sleepers (high 32 bits) and the lowest ring value one of them waits for (low 32 bits).
+    sleep: AtomicU64,
     /// Run page only: processes spinning in a hybrid wait right now.
     spinners: AtomicU32,
     /// Ports that have the page open, plus [`RETIRED`] once the last one left: the last one
@@ -150,6 +157,37 @@ impl Page {
         Ok(Self { words, path })
     }
 
+    fn ring(&self) {
+        let w = self.words();
+        let now = w.ring.fetch_add(1, Ordering::SeqCst).wrapping_add(1);
+        let sleep = w.sleep.load(Ordering::SeqCst);
+        if (sleep >> 32) != 0 && reached(now, sleep as u32) {
+            futex_wake(&w.ring, Sharing::Processes);
+        }
+    }
+
+    fn register(&self, target: u32) {
+        let sleep = &self.words().sleep;
+        let mut now = sleep.load(Ordering::SeqCst);
+        loop {
+            let count = now >> 32;
+            let lowest = if count == 0 || reached(now as u32, target) {
+                target
+            } else {
+                now as u32
+            };
+            let next = ((count + 1) << 32) | lowest as u64;
+            match sleep.compare_exchange_weak(now, next, Ordering::SeqCst, Ordering::SeqCst) {
+                Ok(_) => return,
+                Err(seen) => now = seen,
+            }
+        }
+    }
+
+    fn unregister(&self) {
+        self.words().sleep.fetch_sub(1 << 32, Ordering::SeqCst);
+    }
+
     fn words(&self) -> &Words {
         // SAFETY: the page is mapped for the lifetime of `self`, is page-aligned, and `Words`
         // (atomics only, all bit patterns valid) fits in it.
@@ -167,6 +205,11 @@ impl Drop for Page {
         // SAFETY: unmapping the page this struct mapped; nothing borrows it any more.
         unsafe { libc::munmap(self.words.as_ptr().cast(), PAGE) };
     }
+}
+
+/// True if `value` has reached `target` on the wrapping 32-bit ring.
+pub(crate) fn reached(value: u32, target: u32) -> bool {
+    (value.wrapping_sub(target) as i32) >= 0
 }
 
 fn bell_path(config: &BusConfig, what: &str) -> Result<PathBuf, BusError> {
@@ -203,11 +246,7 @@ impl Doorbell {
     /// Tells every waiter that the topic has news. Costs one atomic increment, plus one
     /// `FUTEX_WAKE` if somebody sleeps on the bell.
     pub fn ring(&self) {
-        let w = self.page.words();
-        w.ring.fetch_add(1, Ordering::SeqCst);
-        if w.sleepers.load(Ordering::SeqCst) != 0 {
-            futex_wake(&w.ring, Sharing::Processes);
-        }
+        self.page.ring();
     }
 
     /// The current value of the bell's word.
@@ -224,8 +263,14 @@ impl Doorbell {
         &self.page.words().ring
     }
 
-    pub(crate) fn sleepers(&self) -> &AtomicU32 {
-        &self.page.words().sleepers
+    /// Counts a sleeper that waits until the ring word reaches `target`.
+    pub(crate) fn register(&self, target: u32) {
+        self.page.register(target);
+    }
+
+    /// Removes a sleeper counted by [`Doorbell::register`].
+    pub(crate) fn unregister(&self) {
+        self.page.unregister();
     }
 }
 
@@ -246,19 +291,21 @@ impl RunBell {
 
     /// Wakes every waiter of the run so that it checks its sources for dead peers.
     pub fn ring(&self) {
-        let w = self.page.words();
-        w.ring.fetch_add(1, Ordering::SeqCst);
-        if w.sleepers.load(Ordering::SeqCst) != 0 {
-            futex_wake(&w.ring, Sharing::Processes);
-        }
+        self.page.ring();
     }
 
     pub(crate) fn word(&self) -> &AtomicU32 {
         &self.page.words().ring
     }
 
-    pub(crate) fn sleepers(&self) -> &AtomicU32 {
-        &self.page.words().sleepers
+    /// Counts a sleeper that waits until the ring word reaches `target`.
+    pub(crate) fn register(&self, target: u32) {
+        self.page.register(target);
+    }
+
+    /// Removes a sleeper counted by [`Doorbell::register`].
+    pub(crate) fn unregister(&self) {
+        self.page.unregister();
     }
 
     /// Claims one of `slots` spinning slots of the run; `None` if all are taken.
@@ -685,13 +732,34 @@ mod tests {
         let files = run();
         let bell = Doorbell::open(&files.0, "frame").unwrap();
         let seen = bell.value();
-        bell.sleepers().fetch_add(1, Ordering::SeqCst);
+        bell.register(seen.wrapping_add(1));
         bell.ring();
         let entries = [WaitEntry::new(bell.word(), seen, Sharing::Processes)];
         // A deadline far away: if the wake-up were lost, the test would hang, not pass.
         let slept = futex_waitv(&entries, monotonic_deadline(Duration::from_secs(600))).unwrap();
         assert_eq!(slept, Slept::Woken);
-        bell.sleepers().fetch_sub(1, Ordering::SeqCst);
+        bell.unregister();
+    }
+
+    #[test]
+    fn a_sleeper_waiting_for_many_rings_is_woken_only_when_they_are_reached() {
+        let files = run();
+        let bell = Doorbell::open(&files.0, "report").unwrap();
+        let seen = bell.value();
+        let flag = |b: &Doorbell| b.page.words().sleep.load(Ordering::SeqCst);
+        bell.register(seen.wrapping_add(3));
+        // A second sleeper with a nearer target lowers the page's target; leaving keeps it.
+        bell.register(seen.wrapping_add(1));
+        assert_eq!(flag(&bell) as u32, seen.wrapping_add(1));
+        bell.unregister();
+        assert_eq!(flag(&bell) >> 32, 1);
+        bell.unregister();
+        // Alone again: the next sleeper sets its own target.
+        bell.register(seen.wrapping_add(3));
+        assert_eq!(flag(&bell) as u32, seen.wrapping_add(3));
+        bell.unregister();
+        assert!(reached(5, 5) && reached(6, 5) && !reached(4, 5));
+        assert!(reached(2, u32::MAX - 1) && !reached(u32::MAX - 1, 2));
     }
 
     #[test]
@@ -712,7 +780,7 @@ mod tests {
         let files = run();
         let bell = Arc::new(Doorbell::open(&files.0, "frame").unwrap());
         let seen = bell.value();
-        bell.sleepers().fetch_add(1, Ordering::SeqCst);
+        bell.register(seen.wrapping_add(1));
         let ringer = {
             let bell = Arc::clone(&bell);
             // The ring happens before or during the sleep; either way the sleep ends.

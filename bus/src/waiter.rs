@@ -48,14 +48,20 @@ impl WakeSource {
         self.seen.set(self.bell.value());
     }
 
-    fn changed(&self) -> bool {
-        self.bell.value() != self.seen.get()
+    /// True if the bell rang at least `rings` times since it was last looked at.
+    fn changed(&self, rings: u32) -> bool {
+        bell::reached(self.bell.value(), self.seen.get().wrapping_add(rings))
     }
 
-    /// Takes the news: true if the bell rang since it was last looked at.
-    fn take(&self) -> bool {
+    /// Takes the news: true (and everything counts as seen) if the bell rang at least `rings`
+    /// times since it was last looked at.
+    fn take(&self, rings: u32) -> bool {
         let now = self.bell.value();
-        now != self.seen.replace(now)
+        let ready = bell::reached(now, self.seen.get().wrapping_add(rings));
+        if ready {
+            self.seen.set(now);
+        }
+        ready
     }
 }
 
@@ -186,12 +192,21 @@ impl Waiter<'_, '_> {
     /// Sleeps until a source fires, `timeout` passes or a termination signal arrives. The
     /// samples wait in the subscribers, to be taken with `drain`.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, BusError> {
-        self.wait_observed(timeout, |_| {})
+        self.wait_observed(timeout, 1, |_| {})
+    }
+
+    /// Like [`Waiter::wait`], but a source counts as ready only once it has at least `rings`
+    /// new samples (publishes since its subscriber last drained), so a process that needs `n`
+    /// answers is woken once, not `n` times. Publishers check the count, so the sleeper is not
+    /// even scheduled before. Fewer than `rings` end in [`Wake::Timeout`] at the deadline.
+    pub fn wait_for(&self, timeout: Duration, rings: u32) -> Result<Wake, BusError> {
+        self.wait_observed(timeout, rings.max(1), |_| {})
     }
 
     pub(crate) fn wait_observed(
         &self,
         timeout: Duration,
+        rings: u32,
         mut at: impl FnMut(Step),
     ) -> Result<Wake, BusError> {
         let deadline = Instant::now().checked_add(timeout);
@@ -204,7 +219,7 @@ impl Waiter<'_, '_> {
             if termination::take() {
                 return Ok(Wake::Terminate);
             }
-            if let Some(wake) = self.take_ready()? {
+            if let Some(wake) = self.take_ready(rings)? {
                 return Ok(wake);
             }
             if deadline.is_some_and(|d| Instant::now() >= d) {
@@ -212,27 +227,27 @@ impl Waiter<'_, '_> {
             }
             match self.set.mode {
                 WakeMode::Spin => {
-                    let _ = bell::spin_until(bell::MAX_SPIN_NS, || self.any_changed());
+                    let _ = bell::spin_until(bell::MAX_SPIN_NS, || self.any_changed(rings));
                     continue;
                 }
                 WakeMode::Hybrid if !spun => {
                     spun = true;
-                    if self.spin_once(deadline) {
+                    if self.spin_once(deadline, rings) {
                         continue;
                     }
                 }
                 _ => {}
             }
             at(Step::Checked);
-            self.register(1);
+            self.register(rings);
             at(Step::Registered);
-            if self.any_changed() || self.alarm_changed() {
-                self.register(-1);
+            if self.any_changed(rings) || self.alarm_changed() {
+                self.unregister();
                 continue;
             }
             at(Step::Rechecked);
             let slept = self.sleep(signal_seen, deadline_ts);
-            self.register(-1);
+            self.unregister();
             match slept? {
                 Slept::Woken | Slept::TimedOut | Slept::Interrupted => {}
             }
@@ -240,7 +255,7 @@ impl Waiter<'_, '_> {
     }
 
     /// One adaptive spin; true if a source fired during it.
-    fn spin_once(&self, deadline: Option<Instant>) -> bool {
+    fn spin_once(&self, deadline: Option<Instant>, rings: u32) -> bool {
         let Some(first) = self.sources.first() else {
             return false;
         };
@@ -257,7 +272,7 @@ impl Waiter<'_, '_> {
             self.budget.set(budget);
             return false;
         }
-        let hit = bell::spin_until(allowance, || self.any_changed());
+        let hit = bell::spin_until(allowance, || self.any_changed(rings));
         match hit {
             Some(spent) => budget.hit(spent),
             None => budget.miss(),
@@ -266,8 +281,8 @@ impl Waiter<'_, '_> {
         hit.is_some()
     }
 
-    fn any_changed(&self) -> bool {
-        self.sources.iter().any(|s| s.wake_source().changed())
+    fn any_changed(&self, rings: u32) -> bool {
+        self.sources.iter().any(|s| s.wake_source().changed(rings))
     }
 
     fn alarm_changed(&self) -> bool {
@@ -281,10 +296,10 @@ impl Waiter<'_, '_> {
     }
 
     /// Sources whose bell rang, and dead peers if the run's alarm rang.
-    fn take_ready(&self) -> Result<Option<Wake>, BusError> {
+    fn take_ready(&self, rings: u32) -> Result<Option<Wake>, BusError> {
         let mut sources = 0u64;
         for (k, s) in self.sources.iter().enumerate() {
-            if s.wake_source().take() {
+            if s.wake_source().take(rings) {
                 sources |= 1 << k;
             }
         }
@@ -333,19 +348,25 @@ impl Waiter<'_, '_> {
         })
     }
 
-    fn register(&self, delta: i32) {
-        let add = |w: &std::sync::atomic::AtomicU32| {
-            if delta > 0 {
-                w.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-            } else {
-                w.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
-            }
-        };
+    fn register(&self, rings: u32) {
         for s in &self.sources {
-            add(s.wake_source().bell.sleepers());
+            let w = s.wake_source();
+            w.bell.register(w.seen.get().wrapping_add(rings));
         }
         if let Some(first) = self.sources.first() {
-            add(first.wake_source().run.sleepers());
+            first
+                .wake_source()
+                .run
+                .register(self.alarm_seen.get().wrapping_add(1));
+        }
+    }
+
+    fn unregister(&self) {
+        for s in &self.sources {
+            s.wake_source().bell.unregister();
+        }
+        if let Some(first) = self.sources.first() {
+            first.wake_source().run.unregister();
         }
     }
 
@@ -416,7 +437,7 @@ mod tests {
                 }
                 let mut sent = point == 0;
                 let wake = waiter
-                    .wait_observed(Duration::from_secs(600), |step| {
+                    .wait_observed(Duration::from_secs(600), 1, |step| {
                         let due = matches!(
                             (point, step),
                             (1, Step::Checked) | (2, Step::Registered) | (3, Step::Rechecked)
@@ -430,6 +451,43 @@ mod tests {
                 assert!(wake.is_ready(0), "round {round}, point {point}: {wake:?}");
                 assert_eq!(inbox.drain(|_| {}).unwrap(), 1, "round {round}");
             }
+        }
+    }
+
+    /// The lockstep pattern: a waiter that needs three answers is Ready only with all three,
+    /// whichever protocol step the last one lands at.
+    #[test]
+    fn a_quorum_wait_needs_every_answer() {
+        let files = Files(BusConfig::unique(&std::env::temp_dir(), 4).unwrap());
+        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let _services = bus.create_services().unwrap();
+        let inbox = bus.subscriber::<ReportTopic>().unwrap();
+        let mut robots: Vec<_> = (0..3)
+            .map(|id| bus.publisher::<ReportTopic>(id).unwrap())
+            .collect();
+        let set = WaitSet::new().unwrap();
+        let waiter = set.attach(&[&inbox]).unwrap();
+        for point in 0..4u32 {
+            robots[0].send(report()).unwrap();
+            robots[1].send(report()).unwrap();
+            assert_eq!(waiter.wait_for(Duration::ZERO, 3).unwrap(), Wake::Timeout);
+            let mut last = Some(&mut robots[2]);
+            if point == 0 {
+                last.take().unwrap().send(report()).unwrap();
+            }
+            let wake = waiter
+                .wait_observed(Duration::from_secs(600), 3, |step| {
+                    let due = matches!(
+                        (point, step),
+                        (1, Step::Checked) | (2, Step::Registered) | (3, Step::Rechecked)
+                    );
+                    if due && let Some(p) = last.take() {
+                        p.send(report()).unwrap();
+                    }
+                })
+                .unwrap();
+            assert!(wake.is_ready(0), "point {point}: {wake:?}");
+            assert_eq!(inbox.drain(|_| {}).unwrap(), 3);
         }
     }
 

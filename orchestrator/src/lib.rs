@@ -1,6 +1,7 @@
 //! The orchestrator: the simulated world, the clock, and the supervision of every process of a
 //! swarm run. The binary (`main.rs`) is a thin command line over [`run::run`].
 
+pub mod bench_bus;
 pub mod render;
 pub mod report;
 pub mod run;

@@ -26,6 +26,11 @@ enum Command {
     /// One robot process (started by `run`; not meant to be called by hand).
     #[command(hide = true)]
     Robot(robot_proc::process::RobotArgs),
+    /// Bus latency between processes, side by side with raw iceoryx2, Unix sockets and TCP.
+    BenchBus(orchestrator::bench_bus::BenchArgs),
+    /// One peer process of `bench-bus` (started by it; not meant to be called by hand).
+    #[command(hide = true)]
+    BenchPeer(orchestrator::bench_bus::PeerArgs),
 }
 
 #[derive(clap::Args)]
@@ -65,6 +70,16 @@ fn main() -> anyhow::Result<()> {
         Command::Run(args) => {
             bus::logging::init("info");
             run(args)
+        }
+        Command::BenchBus(args) => {
+            bus::logging::init("warn");
+            orchestrator::bench_bus::run(&args).context("bench-bus failed")?;
+            Ok(())
+        }
+        Command::BenchPeer(args) => {
+            bus::logging::init("warn");
+            orchestrator::bench_bus::peer(&args)
+                .with_context(|| format!("bench peer {}", args.index))
         }
         Command::Robot(args) => {
             bus::logging::init("warn");

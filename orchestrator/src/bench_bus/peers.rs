@@ -1,0 +1,127 @@
+//! The bench's peer processes: spawned from this executable, never left behind (killed and
+//! reaped on drop), and their exits checked.
+
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use super::{BenchError, RowRun};
+
+/// How long peers may take to leave after the stop request.
+const LEAVE: Duration = Duration::from_secs(10);
+
+pub(crate) struct Peers {
+    exe: PathBuf,
+    children: Vec<Child>,
+}
+
+impl Peers {
+    pub(crate) fn new(exe: &Path) -> Self {
+        Self {
+            exe: exe.to_path_buf(),
+            children: Vec::new(),
+        }
+    }
+
+    /// Starts `exe bench-peer args…`.
+    pub(crate) fn spawn(&mut self, args: &[String]) -> Result<(), BenchError> {
+        let mut cmd = Command::new(&self.exe);
+        cmd.arg("bench-peer")
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit());
+        let parent = std::process::id();
+        // SAFETY: the closure runs in the forked child before exec and calls only
+        // async-signal-safe functions (close_range, prctl, getppid, _exit).
+        unsafe {
+            cmd.pre_exec(move || {
+                // iceoryx2 opens its files without close-on-exec: the peer must not inherit
+                // the bench parent's ports.
+                libc::close_range(
+                    3,
+                    libc::c_uint::MAX,
+                    libc::CLOSE_RANGE_CLOEXEC as libc::c_int,
+                );
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                if libc::getppid() as u32 != parent {
+                    libc::_exit(70);
+                }
+                Ok(())
+            });
+        }
+        let child = cmd.spawn().map_err(|source| BenchError::Io {
+            what: format!("start {} bench-peer", self.exe.display()),
+            source,
+        })?;
+        self.children.push(child);
+        Ok(())
+    }
+
+    /// Fails if a peer has already ended (it would never come up).
+    pub(crate) fn check_alive(&mut self) -> Result<(), BenchError> {
+        for c in &mut self.children {
+            if let Ok(Some(status)) = c.try_wait() {
+                return Err(BenchError::Protocol(format!(
+                    "peer {} ended early: {status}",
+                    c.id()
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits for every peer to leave (killing the ones that do not), checks their exits and
+    /// returns the samples they counted as lost or corrupt.
+    pub(crate) fn finish(mut self, run: &RowRun) -> Result<u64, BenchError> {
+        let deadline = Instant::now() + LEAVE;
+        let mut failed = Vec::new();
+        for c in &mut self.children {
+            let status = loop {
+                match c.try_wait() {
+                    Ok(Some(s)) => break Some(s),
+                    Ok(None) if Instant::now() < deadline => {
+                        // Polling the exit of a peer that was told to stop.
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                    _ => break None,
+                }
+            };
+            match status {
+                Some(s) if s.success() => {}
+                Some(s) => failed.push(format!("{}: {s}", c.id())),
+                None => {
+                    let _ = c.kill();
+                    let _ = c.wait();
+                    failed.push(format!("{}: did not leave, killed", c.id()));
+                }
+            }
+        }
+        let n = self.children.len();
+        self.children.clear();
+        if !failed.is_empty() {
+            return Err(BenchError::Protocol(format!(
+                "peers failed: {}",
+                failed.join(", ")
+            )));
+        }
+        Ok((0..n)
+            .map(|i| {
+                run.board
+                    .slot(i)
+                    .lost
+                    .load(std::sync::atomic::Ordering::SeqCst)
+            })
+            .sum())
+    }
+}
+
+impl Drop for Peers {
+    fn drop(&mut self) {
+        for c in &mut self.children {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
