@@ -678,80 +678,6 @@ impl Analyzer {
         let n_fire = self.config.fire_types.len();
         let position = (f64::from(report.position.x), f64::from(report.position.y));
         let state = &mut self.state;
-        let entry = state.robots.entry(id).or_insert_with(|| RobotEntry {
-            id,
-            kind: report.robot_kind,
-            position,
-            battery: 0.0,
-            status: 0,
-            assignment_epoch: 0,
-            heartbeat: 0,
-            cpu_time_us: 0,
-            rss_kib: 0,
-            last_tick: report.tick,
-            last_heard: None,
-            state: RobotState::Silent,
-            successes: vec![0; n_fire],
-            failures: vec![0; n_fire],
-            last_attempt_tick: None,
-            heard_this_tick: false,
-            was_available: false,
-        });
-        if entry.state != RobotState::Active {
-            entry.state = RobotState::Active;
-            state.tick_changed = true;
-            state.plan_pending = true;
-        }
-        entry.kind = report.robot_kind;
-        entry.position = position;
-        entry.battery = f64::from(report.battery);
-        entry.status = report.status;
-        entry.assignment_epoch = report.assignment_epoch;
-        entry.heartbeat = report.heartbeat;
-        entry.cpu_time_us = report.cpu_time_us;
-        entry.rss_kib = report.rss_kib;
-        entry.last_tick = entry.last_tick.max(report.tick);
-        entry.heard_this_tick = true;
-
-        // The newest suppression attempt, once.
-        let attempt = report.last_attempt;
-        if matches!(
-            attempt,
-            ATTEMPT_SUCCESS | ATTEMPT_FAILURE | ATTEMPT_CROWDED_OUT | ATTEMPT_REFUSED
-        ) && entry
-            .last_attempt_tick
-            .is_none_or(|t| report.last_attempt_tick > t)
-        {
-            entry.last_attempt_tick = Some(report.last_attempt_tick);
-            if matches!(attempt, ATTEMPT_SUCCESS | ATTEMPT_FAILURE) {
-                let success = attempt == ATTEMPT_SUCCESS;
-                match state.fire_types.get(&report.last_attempt_fire) {
-                    Some(&ft) => {
-                        state
-                            .quality
-                            .record(entry.kind as usize, ft as usize, success);
-                        let counts = if success {
-                            &mut entry.successes
-                        } else {
-                            &mut entry.failures
-                        };
-                        if let Some(n) = counts.get_mut(ft as usize) {
-                            *n += 1;
-                        }
-                        if success
-                            && let Some(threat) = state.threats.get_mut(&report.last_attempt_fire)
-                        {
-                            *threat
-                                .successes
-                                .entry(report.last_attempt_tick)
-                                .or_insert(0) += 1;
-                        }
-                    }
-                    None => state.unattributed_attempts += 1,
-                }
-            }
-        }
-
         // Sightings: insert new threats, refresh known ones.
         for d in report.detections() {
             let seen_position = (f64::from(d.position.x), f64::from(d.position.y));
@@ -788,6 +714,81 @@ impl Analyzer {
             );
             state.tick_changed = true;
             state.plan_pending = true;
+        }
+
+        let entry = state.robots.entry(id).or_insert_with(|| RobotEntry {
+            id,
+            kind: report.robot_kind,
+            position,
+            battery: 0.0,
+            status: 0,
+            assignment_epoch: 0,
+            heartbeat: 0,
+            cpu_time_us: 0,
+            rss_kib: 0,
+            last_tick: report.tick,
+            last_heard: None,
+            state: RobotState::Silent,
+            successes: vec![0; n_fire],
+            failures: vec![0; n_fire],
+            last_attempt_tick: None,
+            heard_this_tick: false,
+            was_available: false,
+        });
+        if entry.state != RobotState::Active {
+            entry.state = RobotState::Active;
+            state.tick_changed = true;
+            state.plan_pending = true;
+        }
+        entry.kind = report.robot_kind;
+        entry.position = position;
+        entry.battery = f64::from(report.battery);
+        entry.status = report.status;
+        entry.assignment_epoch = report.assignment_epoch;
+        entry.heartbeat = report.heartbeat;
+        entry.cpu_time_us = report.cpu_time_us;
+        entry.rss_kib = report.rss_kib;
+        entry.last_tick = entry.last_tick.max(report.tick);
+        entry.heard_this_tick = true;
+
+        // The newest suppression attempt, once (after the sightings, so that the fire it names
+        // is known).
+        let attempt = report.last_attempt;
+        if matches!(
+            attempt,
+            ATTEMPT_SUCCESS | ATTEMPT_FAILURE | ATTEMPT_CROWDED_OUT | ATTEMPT_REFUSED
+        ) && entry
+            .last_attempt_tick
+            .is_none_or(|t| report.last_attempt_tick > t)
+        {
+            entry.last_attempt_tick = Some(report.last_attempt_tick);
+            if matches!(attempt, ATTEMPT_SUCCESS | ATTEMPT_FAILURE) {
+                let success = attempt == ATTEMPT_SUCCESS;
+                match state.fire_types.get(&report.last_attempt_fire) {
+                    Some(&ft) => {
+                        state
+                            .quality
+                            .record(entry.kind as usize, ft as usize, success);
+                        let counts = if success {
+                            &mut entry.successes
+                        } else {
+                            &mut entry.failures
+                        };
+                        if let Some(n) = counts.get_mut(ft as usize) {
+                            *n += 1;
+                        }
+                        if success
+                            && let Some(threat) = state.threats.get_mut(&report.last_attempt_fire)
+                        {
+                            *threat
+                                .successes
+                                .entry(report.last_attempt_tick)
+                                .or_insert(0) += 1;
+                        }
+                    }
+                    None => state.unattributed_attempts += 1,
+                }
+            }
         }
 
         // Evidence that fires are out.
