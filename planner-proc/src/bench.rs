@@ -45,6 +45,10 @@ pub const WTA_BEST_KNOWN: [(&str, f64); 6] = [
     ("100x200x3", 14.5791),
 ];
 
+/// Iterations of the reference upper bound (Frank-Wolfe; the slot dual runs three times as
+/// many). Offline, so it can afford many more than a solve does; `--quick` uses 300.
+pub const REFERENCE_BOUND_ITERATIONS: u32 = 2000;
+
 /// One solver's result on one instance.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunResult {
@@ -85,7 +89,7 @@ pub struct InstanceResult {
     pub reference_kind: String,
     /// `Σw`.
     pub total_weight: f64,
-    /// Upper bound (500 Frank-Wolfe iterations).
+    /// Upper bound ([`REFERENCE_BOUND_ITERATIONS`], 300 with `--quick`).
     pub upper_bound: f64,
     /// Runs.
     pub runs: Vec<RunResult>,
@@ -324,13 +328,18 @@ fn run_options(base: &SolveOptions, algorithm: Algorithm) -> SolveOptions {
     }
 }
 
-fn run_family(spec: FamilySpec, report: &mut Report, out: &mut String) -> anyhow::Result<()> {
+fn run_family(
+    spec: FamilySpec,
+    bound_iterations: u32,
+    report: &mut Report,
+    out: &mut String,
+) -> anyhow::Result<()> {
     let mut memory = Memory::new(MemoryConfig::default())?;
     let mut results = Vec::new();
     let mut kind = String::new();
     for (k, case) in spec.cases.iter().enumerate() {
         let pb = &case.problem;
-        let ub = bound::upper_bound(pb, 500, None).value;
+        let ub = bound::upper_bound(pb, bound_iterations, None).value;
         let mut runs: Vec<(String, Solution, f64)> = Vec::new();
         let (fips, cpu) = with_cpu(|| solver::solve(pb, &run_options(&spec.fips, Algorithm::Fips)));
         runs.push(("fips".into(), fips?, cpu));
@@ -388,7 +397,7 @@ fn run_family(spec: FamilySpec, report: &mut Report, out: &mut String) -> anyhow
                 "exact (branch and bound)".to_string(),
             )
         } else if spec.reference_is_bound {
-            (ub, "upper bound (Frank-Wolfe, 500 it.)".to_string())
+            (ub, format!("upper bound ({bound_iterations} it.)"))
         } else {
             let mut best = best_found;
             if let Some(limit) = spec.reference_run {
@@ -537,10 +546,10 @@ fn check_target(
         f if f.starts_with("wta") => {
             let ok = results.iter().all(|r| {
                 !r.name.ends_with("x1")
-                    || r.runs
-                        .iter()
-                        .find(|x| x.solver == "fips")
-                        .is_some_and(|x| x.gap_residual_pct <= 0.05 && x.elapsed_ms <= 10_500.0)
+                    || r.runs.iter().find(|x| x.solver == "fips").is_some_and(|x| {
+                        x.gap_residual_pct <= 0.05
+                            && x.time_to_target_ms.is_some_and(|t| t <= 10_000.0)
+                    })
             });
             (
                 "x1 files: survival within 0.05 % of the best known in <= 10 s".to_string(),
@@ -549,7 +558,7 @@ fn check_target(
         }
         f if f.starts_with("rand1000") => (
             "within 1 % of the upper bound in <= 5 s".to_string(),
-            fips.max_gap_w_pct <= 1.0 && fips.max_ms <= 5_500.0,
+            fips.max_gap_w_pct <= 1.0 && fips.max_ms <= 5_000.0,
         ),
         f if f.starts_with("goal-only") => {
             let greedy = s.iter().find(|x| x.solver == "greedy")?;
@@ -1259,7 +1268,12 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
                 );
             }
         }
-        run_family(spec, &mut report, &mut out)?;
+        let bound_iterations = if cfg.quick {
+            300
+        } else {
+            REFERENCE_BOUND_ITERATIONS
+        };
+        run_family(spec, bound_iterations, &mut report, &mut out)?;
         print!("{out}");
         out.clear();
     }

@@ -18,6 +18,7 @@ pub mod instance;
 pub mod memory;
 pub mod model;
 pub mod paper;
+pub mod process;
 pub mod solver;
 
 pub use memory::{EpochContext, EpochOutcome, Memory, MemoryConfig, MemoryError, MemorySnapshot};

@@ -172,6 +172,8 @@ pub struct Memory {
     pending: Vec<Pending>,
     next_id: u64,
     updates: u64,
+    /// Solves whose problem matched a stored state (a memory hit).
+    hits: u64,
 }
 
 const SNAPSHOT_VERSION: u32 = 1;
@@ -227,7 +229,14 @@ impl Memory {
             pending: Vec::new(),
             next_id: 0,
             updates: 0,
+            hits: 0,
         })
+    }
+
+    /// Solves so far whose problem matched a state the memory already held (a memory hit:
+    /// its recalled solutions and Q-values steered the swarm).
+    pub fn hits(&self) -> u64 {
+        self.hits
     }
 
     /// Configuration in use.
@@ -258,7 +267,10 @@ impl Memory {
             .map(|(k, s)| (k, jaccard(&s.goal_ids, goal_ids)))
             .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
         let k = match best {
-            Some((k, sim)) if sim >= self.config.similarity => k,
+            Some((k, sim)) if sim >= self.config.similarity => {
+                self.hits += 1;
+                k
+            }
             _ => {
                 if self.states.len() >= self.config.max_states
                     && let Some((old, _)) = self
@@ -597,6 +609,7 @@ impl Memory {
             pending: snapshot.pending,
             next_id: snapshot.next_id,
             updates: 0,
+            hits: 0,
         })
     }
 

@@ -465,9 +465,10 @@ impl Ils {
             repair::repair_with(ev, rank);
         }
         descend(ev, clock);
+        // Perturb, then re-optimise a large set of robots at once (without a budget; with one,
+        // the bisected matching is too slow to follow every kick).
         if pb.budget().is_none() && rng.random_bool(0.5) {
-            let limit = n.min(pb.goals() + 8);
-            let robots = distinct_goal_robots(ev, rng, limit);
+            let robots = distinct_goal_robots(ev, rng, n.min(pb.goals() + 8));
             if reassign_optimally(ev, &robots) {
                 descend(ev, clock);
             }
