@@ -345,7 +345,8 @@ pub struct Analyzer {
     horizon: f64,
     walls: Vec<Segment>,
     kinds: Vec<Kind>,
-    /// One grid per distinct robot radius; `kind_grid[kind]` indexes it.
+    /// One grid for the largest radius, or one per distinct radius; `kind_grid[kind]` indexes
+    /// it.
     grids: Vec<Arc<OccupancyGrid>>,
     kind_grid: Vec<usize>,
     /// Per fire, one distance field per grid (`None`: the fire lies in a wall).
@@ -364,8 +365,8 @@ impl Analyzer {
     /// An Analyzer with empty lists and the priors, for the run described by `map`.
     ///
     /// The map must have as many kinds and fire types as the configuration has robot and fire
-    /// types; its walls and arena build one occupancy grid per distinct robot radius (with the
-    /// configured grid settings: by default the robots' own).
+    /// types; its walls and arena build the occupancy grid for the largest robot radius (or one
+    /// per radius with `grid.per_radius`), with the robots' own grid settings by default.
     pub fn new(config: AnalyzerConfig, map: &WorldMap) -> Result<Self, AnalyzerError> {
         config.validate()?;
         if map.n_kinds as usize != config.robot_types.len() {
@@ -433,19 +434,24 @@ impl Analyzer {
             height: f64::from(map.height),
             obstacles: walls.clone(),
         };
+        let g = config.grid;
         let mut radii: Vec<f32> = Vec::new();
         let mut kind_grid = Vec::new();
-        for kind in map.kinds() {
-            let i = match radii.iter().position(|&r| r == kind.radius) {
-                Some(i) => i,
-                None => {
-                    radii.push(kind.radius);
-                    radii.len() - 1
-                }
-            };
-            kind_grid.push(i);
+        if g.per_radius {
+            for kind in map.kinds() {
+                let i = match radii.iter().position(|&r| r == kind.radius) {
+                    Some(i) => i,
+                    None => {
+                        radii.push(kind.radius);
+                        radii.len() - 1
+                    }
+                };
+                kind_grid.push(i);
+            }
+        } else {
+            radii.push(map.kinds().iter().map(|k| k.radius).fold(0.0, f32::max));
+            kind_grid = vec![0; map.kinds().len()];
         }
-        let g = config.grid;
         let grids = radii
             .iter()
             .map(|&r| {

@@ -91,6 +91,12 @@ pub struct GridConfig {
     pub margin: f64,
     /// How far a point inside an inflated wall may be moved to a free cell, metres.
     pub max_snap: f64,
+    /// One grid (and one distance field per fire) per distinct robot radius. Default false:
+    /// one grid for the largest radius serves every kind (a path clear for the largest robot
+    /// is clear for all; lengths differ by the clearance difference, centimetres), which costs
+    /// one field per fire instead of one per radius. Turn it on for passages only small robots
+    /// fit through.
+    pub per_radius: bool,
 }
 
 impl Default for GridConfig {
@@ -99,6 +105,7 @@ impl Default for GridConfig {
             cell_size: 1.0,
             margin: 0.75,
             max_snap: 3.0,
+            per_radius: false,
         }
     }
 }

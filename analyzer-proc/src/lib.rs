@@ -25,7 +25,8 @@
 //! drains `δ_m` per metre and `δ_s` per suppression tick, capacity `B`:
 //!
 //! - path `L_ij` = length of the grid path from `p_i` to `y_k` (one [`DistanceField`] per threat
-//!   and robot radius, built once: fires do not move); drive `d_ij = max(0, L_ij − ρ_k − s)`;
+//!   on the grid of the largest robot radius, built once: fires do not move); drive
+//!   `d_ij = max(0, L_ij − ρ_k − s)`;
 //! - travel `t_ij = d_ij / (v·dt)` ticks; spare energy
 //!   `β_ij = b_i − reserve·B − (1 + trip_margin)·δ_m·d_ij`;
 //! - work `W_ij = min(H − t_ij, β_ij / δ_s)` ticks: what it can work the fire within the horizon;
@@ -69,11 +70,13 @@
 //!
 //! Cost: building a problem is O(robots × threats) field queries (a cell lookup and one or two
 //! exact clearance checks against the walls each); a distance field costs one Dijkstra per
-//! new threat and robot radius (`cargo bench -p analyzer-proc` measures both).
+//! new threat (per radius with `grid.per_radius`); `cargo bench -p analyzer-proc` measures
+//! both.
 
 pub mod analyzer;
 pub mod config;
 pub mod estimate;
+pub mod process;
 
 pub use analyzer::{
     Analyzer, AnalyzerError, Assessment, AssignmentError, Counters, EpochReward, Goal, GoalReward,

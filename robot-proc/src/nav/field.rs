@@ -3,12 +3,14 @@
 //! robot.
 //!
 //! The search is Dijkstra from the goal over the grid's moves, with any-angle relaxation in the
-//! manner of Theta* (Nash, Daniel, Koenig & Felner 2007): a cell inherits its neighbour's anchor
-//! (the last corner of its path) when the straight leg from that anchor keeps the full clearance,
-//! checked exactly against the walls with [`OccupancyGrid::leg_is_clear`]. That gives lengths of
+//! manner of Lazy Theta* (Nash, Koenig & Tovey 2010): a cell inherits its neighbour's anchor (the
+//! last corner of its path) and the straight leg from that anchor is checked once, when the cell
+//! is settled, exactly against the walls with [`OccupancyGrid::leg_is_clear`]; if the leg is
+//! blocked the cell falls back to its best settled neighbour. That gives lengths of
 //! string-pulled paths, like the smoothed A* paths robots drive, instead of octile lengths (up to
-//! 8 % longer on a diagonal). Theta*'s relaxation is not guaranteed optimal; its lengths stay
-//! within a fraction of a cell of the smoothed A* length (checked in the tests).
+//! 8 % longer on a diagonal), at one clearance check per cell. The relaxation is not guaranteed
+//! optimal; its lengths stay within the grid's resolution of the smoothed A* length and above
+//! an exact lower bound (checked in the tests).
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -94,38 +96,65 @@ impl DistanceField {
         let cells = cols * rows;
         let mut dist = vec![f64::INFINITY; cells];
         let mut anchor = vec![GOAL_ANCHOR; cells];
+        let mut settled = vec![false; cells];
         let mut heap = BinaryHeap::new();
         dist[start as usize] = distance(goal, grid.centre(start));
         heap.push(Frontier {
             dist: dist[start as usize],
             cell: start,
         });
-        while let Some(Frontier { dist: d, cell }) = heap.pop() {
-            if d > dist[cell as usize] {
-                continue; // a stale entry: the cell was settled with a shorter length
-            }
-            let here = grid.centre(cell);
-            let a = anchor[cell as usize];
-            let (anchor_point, anchor_dist) = if a == GOAL_ANCHOR {
+        let anchor_of = |a: u32, dist: &[f64]| {
+            if a == GOAL_ANCHOR {
                 (goal, 0.0)
             } else {
                 (grid.centre(a), dist[a as usize])
-            };
+            }
+        };
+        while let Some(Frontier { dist: d, cell }) = heap.pop() {
+            let c = cell as usize;
+            if settled[c] || d > dist[c] {
+                continue; // settled already, or a stale entry
+            }
+            settled[c] = true;
+            let here = grid.centre(cell);
+            // Lazy Theta*: the anchor was assumed in sight when the cell was reached; check it
+            // once now, and if the leg is blocked fall back to the best settled neighbour.
+            if cell != start {
+                let (a_point, _) = anchor_of(anchor[c], &dist);
+                if !grid.leg_is_clear(a_point, here) {
+                    // Through a settled neighbour, or straight from that neighbour's anchor
+                    // when that leg is clear (a few extra checks, on the shadow's edge only).
+                    let mut best = (f64::INFINITY, cell);
+                    for (m, _) in grid.successors(cell) {
+                        let mi = m as usize;
+                        if !settled[mi] || mi == c {
+                            continue;
+                        }
+                        let via = dist[mi] + distance(grid.centre(m), here);
+                        if via < best.0 {
+                            best = (via, m);
+                        }
+                        let (m_anchor, m_dist) = anchor_of(anchor[mi], &dist);
+                        let direct = m_dist + distance(m_anchor, here);
+                        if direct < best.0 && grid.leg_is_clear(m_anchor, here) {
+                            best = (direct, anchor[mi]);
+                        }
+                    }
+                    dist[c] = best.0;
+                    anchor[c] = best.1;
+                }
+            }
+            let (a_point, a_dist) = anchor_of(anchor[c], &dist);
             for (next, _) in grid.successors(cell) {
-                let there = grid.centre(next);
-                let (length, via) = if a != cell && grid.leg_is_clear(anchor_point, there) {
-                    (anchor_dist + distance(anchor_point, there), a)
-                } else {
-                    (d + distance(here, there), cell)
-                };
-                let slot = &mut dist[next as usize];
-                if length < *slot {
-                    *slot = length;
-                    anchor[next as usize] = via;
-                    heap.push(Frontier {
-                        dist: length,
-                        cell: next,
-                    });
+                let n = next as usize;
+                if settled[n] {
+                    continue;
+                }
+                let length = a_dist + distance(a_point, grid.centre(next));
+                if length < dist[n] {
+                    dist[n] = length;
+                    anchor[n] = anchor[c];
+                    heap.push(Frontier { dist: length, cell: next });
                 }
             }
         }
