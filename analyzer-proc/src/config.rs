@@ -210,7 +210,7 @@ mod defaults {
     }
 }
 
-/// A setting that cannot be used. Displays as `<origin>: field `<path>`: <reason>`.
+/// A setting that cannot be used. Displays as ``ORIGIN: field `PATH`: REASON``.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ConfigError {
     /// The text is not a valid configuration (syntax, a missing or unknown field, a wrong

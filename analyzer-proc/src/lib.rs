@@ -73,6 +73,19 @@
 //! new threat (per radius with `grid.per_radius`); `cargo bench -p analyzer-proc` measures
 //! both.
 
+//!
+//! # In the process loop
+//!
+//! Per lockstep tick `t`: [`Analyzer::observe`] every report of `t` (order does not matter; a
+//! rejected one is counted in [`AnalyzerStatus::rejected`](bus::AnalyzerStatus)), then
+//! [`Analyzer::end_of_tick`]`(t)`, then if [`Analyzer::should_plan`]`(t)`,
+//! [`Analyzer::build_problem`]`(t)` and publish it (the first problem may have no goals), then
+//! publish [`Analyzer::status`]`(t)`. An assignment sample goes to
+//! [`Analyzer::on_assignment`] (a refused one leaves the current one in force); a robot the
+//! orchestrator reports dead goes to [`Analyzer::robot_lost`]. [`Analyzer::snapshot`] and
+//! [`Analyzer::restore`] carry the lists and the learning across a restart; distance fields
+//! are rebuilt on restore (about a millisecond per threat).
+
 pub mod analyzer;
 pub mod config;
 pub mod estimate;

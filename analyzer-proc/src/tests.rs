@@ -1088,3 +1088,62 @@ fn configuration_errors_name_the_field() {
     assert_eq!(c.prior_strength, 10.0);
     assert_eq!(c.goals_per_threat, 1);
 }
+
+#[test]
+fn per_robot_quality_is_shrunk_toward_the_type() {
+    let mut cfg = config();
+    cfg.per_robot_quality = true;
+    let mut a = Analyzer::new(cfg, &paper_map()).unwrap();
+    // Robot 0 fails 20 times on brush, robot 1 (same type) succeeds 20 times.
+    for tick in 1..=20u64 {
+        for (robot, outcome) in [(0, ATTEMPT_FAILURE), (1, ATTEMPT_SUCCESS)] {
+            let r = seeing(
+                report(robot, tick, 0, (38.0, 38.0 + robot as f32)),
+                7,
+                0,
+                FIRE,
+                0.4,
+            );
+            a.observe(&attempt(r, 7, tick - 1, outcome)).unwrap();
+        }
+        a.end_of_tick(tick);
+    }
+    let p_type = a.quality().estimate(0, 0);
+    assert!((p_type - (10.0 * 0.7 + 20.0) / 50.0).abs() < 1e-12);
+    let p0 = a.robot_quality(0, 0).unwrap();
+    let p1 = a.robot_quality(1, 0).unwrap();
+    assert!((p0 - 20.0 * p_type / 40.0).abs() < 1e-12);
+    assert!((p1 - (20.0 * p_type + 20.0) / 40.0).abs() < 1e-12);
+    assert!(p0 < p_type && p_type < p1);
+    assert!(a.assess(0, 7).unwrap().effect < a.assess(1, 7).unwrap().effect);
+}
+
+#[test]
+fn a_grid_per_radius_gives_the_same_paths_within_the_clearance_difference() {
+    let mut cfg = config();
+    cfg.grid.per_radius = true;
+    let mut fine = Analyzer::new(cfg, &paper_map()).unwrap();
+    let mut shared = analyzer();
+    for a in [&mut fine, &mut shared] {
+        a.observe(&seeing(
+            report(0, 0, 1, (30.0, 40.0)),
+            7,
+            0,
+            (80.0, 40.0),
+            0.4,
+        ))
+        .unwrap();
+        a.end_of_tick(0);
+    }
+    let (p_fine, p_shared) = (
+        fine.assess(0, 7).unwrap().path_m,
+        shared.assess(0, 7).unwrap().path_m,
+    );
+    // The scout (radius 0.3) on its own grid keeps 0.1 m less from the wall's end than on the
+    // grid of the largest radius (0.4): its path around the wall is no longer, and only a
+    // little shorter.
+    assert!(
+        p_fine <= p_shared + 1e-9 && p_shared - p_fine < 1.0,
+        "{p_fine} vs {p_shared}"
+    );
+}

@@ -154,7 +154,10 @@ impl DistanceField {
                 if length < dist[n] {
                     dist[n] = length;
                     anchor[n] = anchor[c];
-                    heap.push(Frontier { dist: length, cell: next });
+                    heap.push(Frontier {
+                        dist: length,
+                        cell: next,
+                    });
                 }
             }
         }
