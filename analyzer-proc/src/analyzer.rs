@@ -992,13 +992,17 @@ impl Analyzer {
     }
 
     /// Successes per tick a threat needs to be put out within the horizon:
-    /// `r = (ĝ·I(1 − I) + (I − I_out)⁺ / H) / step`.
+    /// `r = (ĝ·m(I) + (I − I_out)⁺ / H) / step`, `m(I) = max_{I' ≤ I} I'(1 − I')`, i.e.
+    /// `I(1 − I)` below ½ and ¼ above: on its way down from above ½ the fire passes ½, where it
+    /// grows fastest, and a crew that only holds it at its current intensity would stall there
+    /// (at the upper equilibrium of growth and knock-down).
     pub fn required_rate(&self, fire: u32) -> Option<f64> {
         let t = self.state.threats.get(&fire)?;
         let g = self.growth_rate(t.fire_type);
         let i = t.intensity;
         let s = self.config.suppression;
-        let hold = (g * i * (1.0 - i)).max(0.0);
+        let steepest = if i >= 0.5 { 0.25 } else { i * (1.0 - i) };
+        let hold = (g * steepest).max(0.0);
         let finish = (i - s.out_below).max(0.0) / self.horizon;
         Some((hold + finish) / s.step)
     }

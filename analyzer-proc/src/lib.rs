@@ -37,9 +37,11 @@
 //!   robot is still useful as long as it arrives within the horizon. `H` is by default the time
 //!   the slowest kind needs to drive twice the arena's half perimeter, longer than any path in
 //!   an arena with a few walls, so every reachable robot counts;
-//! - required rate `r_j = (ĝ_κ·I_k(1 − I_k) + (I_k − I_out)⁺/H) / (step·G)`: the successes per
-//!   tick that hold the fire's logistic growth plus finish it within the horizon, shared by its
-//!   `G` goals;
+//! - required rate `r_j = (ĝ_κ·m(I_k) + (I_k − I_out)⁺/H) / (step·G)`, `m(I) = I(1 − I)` for
+//!   `I < ½` and `¼` above: the successes per tick that overcome the fire's fastest logistic
+//!   growth on its way out plus finish it within the horizon, shared by its `G` goals (a crew
+//!   that only matched the growth at the current intensity would stall at the upper
+//!   equilibrium, as the closed-loop test showed before this term was the steepest one);
 //! - effect (`rate_share`, default) `e_ij = p̂_iκ · x̄_ij / max(1, r_j)`: the expected successes
 //!   the robot delivers within the horizon (`p̂·W`) as a share of those the goal needs
 //!   (`r_j·H`); when one robot suffices (`r_j ≤ 1`) it is MODEL.md's `p̂·x̄`. With
