@@ -40,8 +40,8 @@
 //! - required rate `r_j = (ĝ_κ·m(I_k) + (I_k − I_out)⁺/H) / (step·G)`, `m(I) = I(1 − I)` for
 //!   `I < ½` and `¼` above: the successes per tick that overcome the fire's fastest logistic
 //!   growth on its way out plus finish it within the horizon, shared by its `G` goals (a crew
-//!   that only matched the growth at the current intensity would stall at the upper
-//!   equilibrium, as the closed-loop test showed before this term was the steepest one);
+//!   that only matched the growth at the current intensity, above ½, stalls at ½ where growth
+//!   and knock-down balance; the closed-loop test showed it);
 //! - effect (`rate_share`, default) `e_ij = p̂_iκ · x̄_ij / max(1, r_j)`: the expected successes
 //!   the robot delivers within the horizon (`p̂·W`) as a share of those the goal needs
 //!   (`r_j·H`); when one robot suffices (`r_j ≤ 1`) it is MODEL.md's `p̂·x̄`. With
