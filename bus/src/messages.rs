@@ -316,8 +316,8 @@ pub struct RobotReport {
     pub position: Point,
     /// The robot's type (index into [`WorldMap::kinds`]).
     pub robot_kind: u32,
-    /// Unused, keeps the layout 8-byte aligned.
-    pub reserved2: u32,
+    /// Fire of `control_latency_us` (the goal newly assigned), or [`NONE`].
+    pub latency_fire: u32,
     /// Fires seen this tick.
     pub detections: [FireSeen; MAX_SEEN_FIRES],
 }
@@ -533,6 +533,49 @@ impl Default for AnalyzerStatus {
             n_fire_types: 0,
             quality: [[0.0; MAX_FIRE_TYPES]; MAX_ROBOT_TYPES],
         }
+    }
+}
+
+/// [`Presence::role`]: the Analyzer.
+pub const ROLE_ANALYZER: u32 = 1;
+/// [`Presence::role`]: the planner.
+pub const ROLE_PLANNER: u32 = 2;
+/// [`Presence::state`]: the process's ports are up.
+pub const PRESENCE_HELLO: u32 = 1;
+/// [`Presence::state`]: the process leaves.
+pub const PRESENCE_BYE: u32 = 2;
+
+/// A process other than a robot announcing itself: the orchestrator starts the clock only when
+/// every process is connected, or the first frame or problem could miss a subscriber.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct Presence {
+    /// Stamp.
+    pub meta: Meta,
+    /// `ROLE_*`.
+    pub role: u32,
+    /// `PRESENCE_*`.
+    pub state: u32,
+    /// Process id.
+    pub pid: u32,
+    /// Unused, keeps the layout 8-byte aligned.
+    pub reserved: u32,
+}
+
+impl Validate for Presence {
+    fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
+        self.meta.validate(limits)?;
+        if !(ROLE_ANALYZER..=ROLE_PLANNER).contains(&self.role) {
+            return Err(Rejection::OutOfRange {
+                field: "presence.role",
+            });
+        }
+        if !(PRESENCE_HELLO..=PRESENCE_BYE).contains(&self.state) {
+            return Err(Rejection::OutOfRange {
+                field: "presence.state",
+            });
+        }
+        Ok(())
     }
 }
 

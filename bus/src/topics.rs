@@ -42,7 +42,8 @@ message!(
     RobotReport,
     ProblemHeader,
     AssignmentHeader,
-    AnalyzerStatus
+    AnalyzerStatus,
+    Presence
 );
 
 /// Queue and port limits of one topic, for a swarm of a given size.
@@ -229,6 +230,22 @@ impl MessageTopic for AnalyzerStatusTopic {
     }
 }
 
+/// Hello and bye of the Analyzer and the planner (robots use their reports).
+#[derive(Debug)]
+pub struct PresenceTopic;
+impl MessageTopic for PresenceTopic {
+    const NAME: &'static str = "presence";
+    type Msg = Presence;
+    fn limits(_robots: usize) -> TopicLimits {
+        TopicLimits {
+            publishers: SPARE_PORTS,
+            subscribers: 4,
+            buffer: 4,
+            history: 0,
+        }
+    }
+}
+
 /// Keeps a run's services alive while the creating process runs (iceoryx2 removes a service
 /// when its last handle is gone).
 pub struct ServiceHandles {
@@ -244,34 +261,35 @@ impl Debug for ServiceHandles {
 }
 
 pub(crate) fn create_all(bus: &Bus) -> Result<ServiceHandles, BusError> {
-    let n = robots(bus);
-    let handles: Vec<Box<dyn Any>> = vec![
-        Box::new(open_message::<MapTopic>(bus)?),
-        Box::new(open_slice::<FrameTopic>(bus)?),
-        Box::new(open_message::<ReportTopic>(bus)?),
-        Box::new(open_event(bus, MapTopic::NAME, MapTopic::limits(n))?),
-        Box::new(open_event(bus, FrameTopic::NAME, FrameTopic::limits(n))?),
-        Box::new(open_event(bus, ReportTopic::NAME, ReportTopic::limits(n))?),
-        Box::new(open_slice::<ProblemTopic>(bus)?),
-        Box::new(open_slice::<AssignmentTopic>(bus)?),
-        Box::new(open_message::<AnalyzerStatusTopic>(bus)?),
-        Box::new(open_event(
-            bus,
-            ProblemTopic::NAME,
-            ProblemTopic::limits(n),
-        )?),
-        Box::new(open_event(
-            bus,
-            AssignmentTopic::NAME,
-            AssignmentTopic::limits(n),
-        )?),
-        Box::new(open_event(
-            bus,
-            AnalyzerStatusTopic::NAME,
-            AnalyzerStatusTopic::limits(n),
-        )?),
-    ];
-    Ok(ServiceHandles { handles })
+    let mut handles = ServiceHandles {
+        handles: Vec::new(),
+    };
+    handles.message::<MapTopic>(bus)?;
+    handles.slice::<FrameTopic>(bus)?;
+    handles.message::<ReportTopic>(bus)?;
+    handles.slice::<ProblemTopic>(bus)?;
+    handles.slice::<AssignmentTopic>(bus)?;
+    handles.message::<AnalyzerStatusTopic>(bus)?;
+    handles.message::<PresenceTopic>(bus)?;
+    Ok(handles)
+}
+
+impl ServiceHandles {
+    /// Creates topic `T`: its publish/subscribe service and its event service.
+    fn message<T: MessageTopic>(&mut self, bus: &Bus) -> Result<(), BusError> {
+        self.handles.push(Box::new(open_message::<T>(bus)?));
+        self.handles
+            .push(Box::new(open_event(bus, T::NAME, T::limits(robots(bus)))?));
+        Ok(())
+    }
+
+    /// Creates slice topic `T`: its publish/subscribe service and its event service.
+    fn slice<T: SliceTopic>(&mut self, bus: &Bus) -> Result<(), BusError> {
+        self.handles.push(Box::new(open_slice::<T>(bus)?));
+        self.handles
+            .push(Box::new(open_event(bus, T::NAME, T::limits(robots(bus)))?));
+        Ok(())
+    }
 }
 
 fn robots(bus: &Bus) -> usize {

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
-use orchestrator::run::{ClockMode, RunConfig};
+use orchestrator::run::{ClockMode, PlannerChoice, RunConfig};
 use orchestrator::scenario::Scenario;
 
 #[derive(Parser)]
@@ -26,6 +26,12 @@ enum Command {
     /// One robot process (started by `run`; not meant to be called by hand).
     #[command(hide = true)]
     Robot(robot_proc::process::RobotArgs),
+    /// The Analyzer process (started by `run`).
+    #[command(hide = true)]
+    Analyzer(analyzer_proc::process::AnalyzerArgs),
+    /// The planner process (started by `run`).
+    #[command(hide = true)]
+    Planner(planner_proc::process::PlannerArgs),
     /// Bus latency between processes, side by side with raw iceoryx2, Unix sockets and TCP.
     BenchBus(orchestrator::bench_bus::BenchArgs),
     /// One peer process of `bench-bus` (started by it; not meant to be called by hand).
@@ -53,6 +59,10 @@ struct RunArgs {
     /// How the clock advances.
     #[arg(long, value_enum, default_value = "lockstep")]
     clock: ClockMode,
+    /// Who allocates robots to fires: the planner process (fips = with Q-learning memory,
+    /// fips-nomem, greedy) or nobody (nearest: each robot takes the nearest fire it saw).
+    #[arg(long, value_enum, default_value = "fips")]
+    planner: PlannerChoice,
     /// Lockstep: a robot that has not answered a tick within this bound is counted as missed.
     #[arg(long, default_value_t = 1000)]
     tick_timeout_ms: u64,
@@ -85,6 +95,14 @@ fn main() -> anyhow::Result<()> {
             bus::logging::init("warn");
             robot_proc::process::run(&args).with_context(|| format!("robot {}", args.id))
         }
+        Command::Analyzer(args) => {
+            bus::logging::init("warn");
+            analyzer_proc::process::run(&args).context("analyzer")
+        }
+        Command::Planner(args) => {
+            bus::logging::init("warn");
+            planner_proc::process::run(&args).context("planner")
+        }
     }
 }
 
@@ -105,6 +123,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         scenario,
         out_dir: out_dir.clone(),
         clock: args.clock,
+        planner: args.planner,
         tick_timeout: Duration::from_millis(args.tick_timeout_ms),
         startup_timeout: Duration::from_secs(args.startup_timeout_s),
         exe: std::env::current_exe().context("cannot find the orchestrator's own executable")?,

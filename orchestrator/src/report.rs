@@ -131,6 +131,35 @@ pub struct RobotResources {
     pub rss_mib_max: f64,
 }
 
+/// The planner's side of a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct PlannerSummary {
+    /// `fips`, `fips-nomem`, `greedy` or `nearest` (no planner).
+    pub algorithm: String,
+    /// Assignments published.
+    pub epochs: u64,
+    /// Solve time per epoch (as the planner measured it).
+    pub solve_ms: Percentiles,
+    /// Epochs the Q-learning memory warm-started.
+    pub memory_hits: u64,
+    /// Ticks whose assignment was not out within the tick bound.
+    pub missed_ticks: u64,
+}
+
+/// The Analyzer's side of a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct AnalyzerSummary {
+    /// Goals inserted into the GoalList.
+    pub goals_inserted: u64,
+    /// Goals removed from it.
+    pub goals_removed: u64,
+    /// Mean absolute error of the learned QualityDegree against the true qualities, over
+    /// every (robot type, fire type); `null` without an Analyzer.
+    pub quality_error: Option<f64>,
+    /// Ticks the Analyzer did not answer within the tick bound.
+    pub missed_ticks: u64,
+}
+
 /// `report.json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Report {
@@ -166,8 +195,16 @@ pub struct Report {
     pub prevented_fraction: f64,
     /// Fires that were put out.
     pub fires_removed: usize,
+    /// Mean ticks from a fire's appearance to its removal, over the fires removed.
+    pub mean_ticks_to_removal: Option<f64>,
     /// Every threat of the run.
     pub threats: Vec<ThreatLine>,
+    /// The planner.
+    pub planner: PlannerSummary,
+    /// The Analyzer.
+    pub analyzer: AnalyzerSummary,
+    /// Fire first detected → a robot has its assignment to it, per fire.
+    pub control_latency_ms: Percentiles,
     /// Bus health.
     pub bus: BusHealth,
     /// Robot process resources.

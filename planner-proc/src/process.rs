@@ -117,7 +117,9 @@ pub fn to_problem(header: &ProblemHeader, candidates: &[Candidate]) -> Result<Pr
     let mut p = vec![vec![0.0; m]; n];
     let mut cost = vec![vec![None; m]; n];
     for c in candidates {
-        let (Some(&i), j) = (rows.get(&c.robot), c.goal as usize) else { continue };
+        let (Some(&i), j) = (rows.get(&c.robot), c.goal as usize) else {
+            continue;
+        };
         if j < m {
             p[i][j] = c.effect as f64;
             cost[i][j] = Some(c.cost as f64);
@@ -133,7 +135,12 @@ pub fn to_problem(header: &ProblemHeader, candidates: &[Candidate]) -> Result<Pr
         p,
         cost: Some(cost),
         budget: (header.has_budget != 0).then_some(header.budget),
-        capacity: Some(goals.iter().map(|g| (g.capacity != UNLIMITED).then_some(g.capacity)).collect()),
+        capacity: Some(
+            goals
+                .iter()
+                .map(|g| (g.capacity != UNLIMITED).then_some(g.capacity))
+                .collect(),
+        ),
         robot_ids: Some(rows.keys().copied().collect()),
         goal_ids: Some(goals.iter().map(|g| g.goal).collect()),
     })
@@ -149,7 +156,10 @@ pub struct Planner {
 
 impl std::fmt::Debug for Planner {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Planner").field("policy", &self.policy).field("last_epoch", &self.last_epoch).finish()
+        f.debug_struct("Planner")
+            .field("policy", &self.policy)
+            .field("last_epoch", &self.last_epoch)
+            .finish()
     }
 }
 
@@ -191,7 +201,12 @@ impl Planner {
             }),
             Policy::FipsNomem | Policy::Greedy => None,
         };
-        Ok(Self { policy: args.policy, options, memory, last_epoch: 0 })
+        Ok(Self {
+            policy: args.policy,
+            options,
+            memory,
+            last_epoch: 0,
+        })
     }
 
     /// The newest epoch answered.
@@ -206,23 +221,43 @@ impl Planner {
 
     /// Solves the problem of `header`; `robots` is the run's robot count. Feeds the problem's
     /// reward (for the previous epoch) to the memory first.
-    pub fn answer(&mut self, header: &ProblemHeader, problem: &Problem, robots: usize) -> Result<Answer, SolveError> {
+    pub fn answer(
+        &mut self,
+        header: &ProblemHeader,
+        problem: &Problem,
+        robots: usize,
+    ) -> Result<Answer, SolveError> {
         if let Some(memory) = self.memory.as_mut()
             && self.last_epoch > 0
         {
-            let outcome = EpochOutcome { epoch: self.last_epoch, prevented_damage: header.reward, per_goal: Vec::new() };
+            let outcome = EpochOutcome {
+                epoch: self.last_epoch,
+                prevented_damage: header.reward,
+                per_goal: Vec::new(),
+            };
             if let Err(e) = memory.reward(&outcome) {
                 tracing::debug!(error = %e, "reward not applied");
             }
         }
-        let options = SolveOptions { seed: self.options.seed.wrapping_add(header.epoch), ..self.options.clone() };
+        let options = SolveOptions {
+            seed: self.options.seed.wrapping_add(header.epoch),
+            ..self.options.clone()
+        };
         let (solution, memory_hit) = match self.memory.as_mut() {
             Some(memory) => {
                 let before = memory.hits();
-                let s = memory.solve(problem, &options, &EpochContext { epoch: header.epoch }).map_err(|e| match e {
-                    MemoryError::Solve(s) => s,
-                    other => SolveError::Options(other.to_string()),
-                })?;
+                let s = memory
+                    .solve(
+                        problem,
+                        &options,
+                        &EpochContext {
+                            epoch: header.epoch,
+                        },
+                    )
+                    .map_err(|e| match e {
+                        MemoryError::Solve(s) => s,
+                        other => SolveError::Options(other.to_string()),
+                    })?;
                 (s, memory.hits() > before)
             }
             None => (solver::solve(problem, &options)?, false),
@@ -251,22 +286,24 @@ impl Planner {
 pub fn run(args: &PlannerArgs) -> Result<(), PlannerError> {
     let parent = std::os::unix::process::parent_id();
     let memory = match &args.memory_file {
-        Some(path) if path.exists() && args.policy == Policy::Fips => match std::fs::read_to_string(path) {
-            Ok(text) => match Memory::from_json(&text) {
-                Ok(m) => {
-                    tracing::info!(path = %path.display(), "planner memory restored");
-                    Some(m)
-                }
+        Some(path) if path.exists() && args.policy == Policy::Fips => {
+            match std::fs::read_to_string(path) {
+                Ok(text) => match Memory::from_json(&text) {
+                    Ok(m) => {
+                        tracing::info!(path = %path.display(), "planner memory restored");
+                        Some(m)
+                    }
+                    Err(e) => {
+                        tracing::warn!(path = %path.display(), error = %e, "planner memory unusable; starting empty");
+                        None
+                    }
+                },
                 Err(e) => {
-                    tracing::warn!(path = %path.display(), error = %e, "planner memory unusable; starting empty");
+                    tracing::warn!(path = %path.display(), error = %e, "cannot read planner memory; starting empty");
                     None
                 }
-            },
-            Err(e) => {
-                tracing::warn!(path = %path.display(), error = %e, "cannot read planner memory; starting empty");
-                None
             }
-        },
+        }
         _ => None,
     };
     let mut planner = Planner::new(args, memory)?;
@@ -305,11 +342,19 @@ pub fn run(args: &PlannerArgs) -> Result<(), PlannerError> {
         let mut newest: Option<Received> = None;
         problems.drain(|view| {
             let header = *view.header();
-            if header.epoch <= planner.last_epoch() || newest.as_ref().is_some_and(|n| n.header.epoch >= header.epoch) {
-                problems.reject(Rejection::Stale { field: "problem.epoch" });
+            if header.epoch <= planner.last_epoch()
+                || newest
+                    .as_ref()
+                    .is_some_and(|n| n.header.epoch >= header.epoch)
+            {
+                problems.reject(Rejection::Stale {
+                    field: "problem.epoch",
+                });
                 return;
             }
-            let Ok(candidates) = view.entries() else { return };
+            let Ok(candidates) = view.entries() else {
+                return;
+            };
             match to_problem(&header, candidates) {
                 Ok(problem) => newest = Some(Received { header, problem }),
                 Err(e) => {
@@ -327,6 +372,16 @@ pub fn run(args: &PlannerArgs) -> Result<(), PlannerError> {
                 continue;
             }
         };
+        tracing::debug!(
+            epoch = received.header.epoch,
+            robots = received.problem.robots(),
+            goals = received.problem.goals(),
+            solve_ms = answer.elapsed.as_secs_f64() * 1e3,
+            objective = answer.objective,
+            upper_bound = answer.upper_bound,
+            memory_hit = answer.memory_hit,
+            "solved"
+        );
         let header = received.header;
         out.send_with(
             robots,
@@ -341,7 +396,9 @@ pub fn run(args: &PlannerArgs) -> Result<(), PlannerError> {
                 h.n_goals = header.n_goals;
                 h.goals = header.goals;
             },
-            |i| RobotOrder { goal: answer.orders[i].map_or(NONE, |g| g as u32) },
+            |i| RobotOrder {
+                goal: answer.orders[i].map_or(NONE, |g| g as u32),
+            },
         )?;
         if let (Some(path), Some(memory)) = (&args.memory_file, planner.memory()) {
             save_memory(path, memory)?;
@@ -351,7 +408,10 @@ pub fn run(args: &PlannerArgs) -> Result<(), PlannerError> {
 
 /// Writes the memory atomically (temp file + rename), so a restart never reads half of it.
 fn save_memory(path: &std::path::Path, memory: &Memory) -> Result<(), PlannerError> {
-    let err = |source| PlannerError::Save { path: path.to_path_buf(), source };
+    let err = |source| PlannerError::Save {
+        path: path.to_path_buf(),
+        source,
+    };
     let text = memory.to_json().map_err(PlannerError::Memory)?;
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, text).map_err(err)?;
@@ -364,9 +424,19 @@ mod tests {
     use bus::GoalSpec;
 
     fn header(goals: &[(u32, f64, u32)]) -> ProblemHeader {
-        let mut h = ProblemHeader { epoch: 1, n_goals: goals.len() as u32, n_robots: 4, ..Default::default() };
+        let mut h = ProblemHeader {
+            epoch: 1,
+            n_goals: goals.len() as u32,
+            n_robots: 4,
+            ..Default::default()
+        };
         for (slot, &(id, w, cap)) in h.goals.iter_mut().zip(goals) {
-            *slot = GoalSpec { goal: id, weight: w, capacity: cap, ..Default::default() };
+            *slot = GoalSpec {
+                goal: id,
+                weight: w,
+                capacity: cap,
+                ..Default::default()
+            };
         }
         h
     }
@@ -376,8 +446,18 @@ mod tests {
         let h = header(&[(10, 1.0, UNLIMITED), (11, 2.0, 1)]);
         // Robots 7 and 2 have candidates (in that order); robot 2 must be row 0.
         let c = [
-            Candidate { robot: 7, goal: 1, effect: 0.5, cost: 1.0 },
-            Candidate { robot: 2, goal: 0, effect: 0.25, cost: 2.0 },
+            Candidate {
+                robot: 7,
+                goal: 1,
+                effect: 0.5,
+                cost: 1.0,
+            },
+            Candidate {
+                robot: 2,
+                goal: 0,
+                effect: 0.25,
+                cost: 2.0,
+            },
         ];
         let p = to_problem(&h, &c).unwrap();
         assert_eq!(p.robot_ids(), &[2, 7]);
@@ -391,9 +471,18 @@ mod tests {
     #[test]
     fn the_answer_orders_robots_by_id_and_leaves_the_rest_idle() {
         let h = header(&[(10, 1.0, UNLIMITED)]);
-        let c = [Candidate { robot: 3, goal: 0, effect: 0.9, cost: 0.0 }];
+        let c = [Candidate {
+            robot: 3,
+            goal: 0,
+            effect: 0.9,
+            cost: 0.0,
+        }];
         let p = to_problem(&h, &c).unwrap();
-        let bus = BusConfig { prefix: "x_".into(), root: "/tmp/x".into(), robots: 5 };
+        let bus = BusConfig {
+            prefix: "x_".into(),
+            root: "/tmp/x".into(),
+            robots: 5,
+        };
         let args = PlannerArgs {
             policy: Policy::Greedy,
             seed: 0,

@@ -2,10 +2,10 @@
 
 use std::time::Duration;
 
-use bus::topics::{FrameTopic, MapTopic, ReportTopic};
+use bus::topics::{AssignmentTopic, FrameTopic, MapTopic, ReportTopic};
 use bus::{
-    BODY_ACTIVE, Bus, BusConfig, BusError, FRAME_STOP, MAX_SEEN_FIRES, NONE, REPORT_BYE,
-    REPORT_HELLO, REPORT_TICK, RobotReport, RobotSense, WaitSet, Wake, WorldMap,
+    BODY_ACTIVE, Bus, BusConfig, BusError, FRAME_STOP, GoalSpec, MAX_SEEN_FIRES, NONE, REPORT_BYE,
+    REPORT_HELLO, REPORT_TICK, Rejection, RobotReport, RobotSense, WaitSet, Wake, WorldMap,
 };
 
 use crate::controller::{
@@ -20,6 +20,8 @@ use crate::resources::ResourceProbe;
 pub enum Policy {
     /// No planner: the robot takes the nearest fire it has detected itself.
     Nearest,
+    /// The planner's assignment: the robot works the goal it is given, explores without one.
+    Planner,
 }
 
 /// Command line of a robot process.
@@ -94,6 +96,7 @@ pub fn run(args: &RobotArgs) -> Result<(), RobotError> {
     let bus = Bus::join(&args.bus, &format!("robot-{}", args.id))?;
     let map_in = bus.subscriber::<MapTopic>()?;
     let frames = bus.slice_subscriber::<FrameTopic>()?;
+    let assignments = bus.slice_subscriber::<AssignmentTopic>()?;
     let mut out = bus.publisher::<ReportTopic>(args.id)?;
     let set = WaitSet::new()?;
     let waiter = set.attach(&[&frames])?;
@@ -120,6 +123,33 @@ pub fn run(args: &RobotArgs) -> Result<(), RobotError> {
         if let Some(map) = map_in.latest()? {
             robot.map = Some(map);
         }
+        // An assignment built at tick t applies from frame t + 1 on: the orchestrator waits for
+        // it before that frame. A robot scheduled late for frame t may already hold it; it
+        // waits here so that every robot acts on the same epoch at every tick.
+        assignments.drain(|view| {
+            let h = view.header();
+            if h.epoch <= robot.epoch || robot.pending.is_some_and(|p| p.epoch >= h.epoch) {
+                assignments.reject(Rejection::Stale {
+                    field: "assignment.epoch",
+                });
+                return;
+            }
+            let Ok(mine) = view.entry(args.id as usize) else {
+                return;
+            };
+            let goal = h.goals().get(mine.goal as usize).copied();
+            if mine.goal != NONE && goal.is_none() {
+                assignments.reject(Rejection::OutOfRange {
+                    field: "order.goal",
+                });
+                return;
+            }
+            robot.pending = Some(Pending {
+                epoch: h.epoch,
+                tick: h.tick,
+                goal,
+            });
+        })?;
         let mut newest: Option<(u64, RobotSense)> = None;
         let mut stop = false;
         frames.drain(|view| {
@@ -134,14 +164,21 @@ pub fn run(args: &RobotArgs) -> Result<(), RobotError> {
         }
         if let Some((tick, sense)) = newest {
             let mut report = robot.decide(tick, &sense)?;
-            report.rejected += frames.stats().rejected() + map_in.stats().rejected();
-            report.dropped = frames.stats().dropped() + map_in.stats().dropped();
+            report.rejected += frames.stats().rejected()
+                + map_in.stats().rejected()
+                + assignments.stats().rejected();
+            report.dropped =
+                frames.stats().dropped() + map_in.stats().dropped() + assignments.stats().dropped();
             out.send(report)?;
         }
     }
     let mut bye = robot.report(REPORT_BYE, robot.last_tick, &idle());
-    bye.rejected = robot.bad_input + frames.stats().rejected() + map_in.stats().rejected();
-    bye.dropped = frames.stats().dropped() + map_in.stats().dropped();
+    bye.rejected = robot.bad_input
+        + frames.stats().rejected()
+        + map_in.stats().rejected()
+        + assignments.stats().rejected();
+    bye.dropped =
+        frames.stats().dropped() + map_in.stats().dropped() + assignments.stats().dropped();
     out.send(bye)?;
     Ok(())
 }
@@ -160,6 +197,23 @@ struct Robot {
     heartbeat: u64,
     last_tick: u64,
     bad_input: u64,
+    /// Epoch of the newest assignment taken (0: none yet).
+    epoch: u64,
+    /// The goal of that assignment: fire, where it was seen, when it was first detected.
+    goal: Option<GoalSpec>,
+    /// A new goal's control latency, reported once with the next report.
+    latency: Option<(u32, u64)>,
+    /// The newest assignment received, not yet in force.
+    pending: Option<Pending>,
+}
+
+/// An assignment received for a later frame.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    epoch: u64,
+    /// The tick it was built at; it applies from the next frame on.
+    tick: u64,
+    goal: Option<GoalSpec>,
 }
 
 impl Robot {
@@ -177,6 +231,10 @@ impl Robot {
             heartbeat: 0,
             last_tick: 0,
             bad_input: 0,
+            epoch: 0,
+            goal: None,
+            latency: None,
+            pending: None,
         }
     }
 
@@ -216,8 +274,38 @@ impl Robot {
         })
     }
 
+    /// Takes the order of assignment `epoch`. A goal on a fire the robot was not already
+    /// assigned starts a control-latency measurement: first detection → this moment.
+    fn take_order(&mut self, epoch: u64, goal: Option<GoalSpec>) {
+        if let Some(g) = goal
+            && self.goal.is_none_or(|old| old.fire != g.fire)
+            && g.detected_ns > 0
+        {
+            let now = bus::clock::monotonic_ns();
+            self.latency = Some((g.fire, now.saturating_sub(g.detected_ns) / 1000));
+        }
+        self.epoch = epoch;
+        self.goal = goal;
+    }
+
+    fn order(&self) -> Order {
+        match (self.policy, self.goal) {
+            (Policy::Nearest, _) => Order::Nearest,
+            (Policy::Planner, Some(g)) => Order::Goal {
+                epoch: self.epoch,
+                fire: g.fire,
+                position: (g.position.x as f64, g.position.y as f64),
+            },
+            (Policy::Planner, None) => Order::None { epoch: self.epoch },
+        }
+    }
+
     fn decide(&mut self, tick: u64, sense: &RobotSense) -> Result<RobotReport, RobotError> {
         self.last_tick = tick;
+        if let Some(p) = self.pending.filter(|p| p.tick < tick) {
+            self.pending = None;
+            self.take_order(p.epoch, p.goal);
+        }
         if self.controller.is_none()
             && let Some(map) = self.map
         {
@@ -234,6 +322,7 @@ impl Robot {
             self.cpu_time_us = r.cpu_total_us();
             self.rss_kib = r.rss_bytes / 1024;
         }
+        let order = self.order();
         let command = match (&mut self.controller, sense.status) {
             (Some(controller), BODY_ACTIVE) => {
                 let sensing = Sensing {
@@ -253,9 +342,6 @@ impl Robot {
                         })
                         .collect(),
                 };
-                let order = match self.policy {
-                    Policy::Nearest => Order::Nearest,
-                };
                 match controller.tick(&sensing, &order) {
                     Ok(c) => c,
                     Err(e) => {
@@ -271,6 +357,11 @@ impl Robot {
         report.rejected = self.bad_input;
         report.position = sense.position;
         report.robot_kind = sense.kind;
+        report.assignment_epoch = self.epoch;
+        if let Some((fire, us)) = self.latency.take() {
+            report.latency_fire = fire;
+            report.control_latency_us = us.max(1);
+        }
         report.battery = sense.battery;
         report.last_attempt = sense.last_attempt;
         report.last_attempt_fire = sense.last_attempt_fire;
@@ -298,6 +389,7 @@ impl Robot {
             velocity: bus::Point::new(command.velocity.0, command.velocity.1),
             suppress: command.suppress.unwrap_or(NONE),
             target: command.target.unwrap_or(NONE),
+            latency_fire: NONE,
             ..Default::default()
         }
     }
