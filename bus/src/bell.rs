@@ -289,23 +289,16 @@ impl RunBell {
         })
     }
 
-    /// Wakes every waiter of the run so that it checks its sources for dead peers.
+    /// Wakes every waiter of the run so that it checks its sources for dead peers. Always one
+    /// `FUTEX_WAKE`: waiters do not register on this page (see `Waiter::register`).
     pub fn ring(&self) {
-        self.page.ring();
+        let w = self.page.words();
+        w.ring.fetch_add(1, Ordering::SeqCst);
+        futex_wake(&w.ring, Sharing::Processes);
     }
 
     pub(crate) fn word(&self) -> &AtomicU32 {
         &self.page.words().ring
-    }
-
-    /// Counts a sleeper that waits until the ring word reaches `target`.
-    pub(crate) fn register(&self, target: u32) {
-        self.page.register(target);
-    }
-
-    /// Removes a sleeper counted by [`Doorbell::register`].
-    pub(crate) fn unregister(&self) {
-        self.page.unregister();
     }
 
     /// Claims one of `slots` spinning slots of the run; `None` if all are taken.
@@ -611,6 +604,12 @@ impl SpinBudget {
             .max(self.ns);
     }
 
+    /// The spinner was preempted: the cores are busy, so no spinning for a long while.
+    pub(crate) fn preempted(&mut self) {
+        self.ns = 0;
+        self.retry_in = RETRY_AFTER * 32;
+    }
+
     /// The spin ran out and the wait had to sleep.
     pub(crate) fn miss(&mut self) {
         self.ns /= 2;
@@ -620,19 +619,40 @@ impl SpinBudget {
     }
 }
 
-/// Spins (with a CPU relax hint) until `changed` returns true or `budget_ns` has passed;
-/// returns the time spent if it did.
-pub(crate) fn spin_until(budget_ns: u64, mut changed: impl FnMut() -> bool) -> Option<u64> {
+/// How a spin ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Spun {
+    /// The condition held after this many ns.
+    Hit(u64),
+    /// The budget ran out.
+    Expired,
+    /// The spinner lost its core in the middle (a gap far longer than one round of checks):
+    /// something else wants this core, so spinning steals from it.
+    Preempted,
+}
+
+/// A gap between two time checks of a spin that only a lost core explains (a round of checks
+/// takes well under a microsecond).
+const PREEMPTION_GAP_NS: u64 = 50_000;
+
+/// Spins (with a CPU relax hint) until `changed` returns true or `budget_ns` has passed.
+pub(crate) fn spin_until(budget_ns: u64, mut changed: impl FnMut() -> bool) -> Spun {
     let start = Instant::now();
+    let mut last = 0u64;
     loop {
         for _ in 0..32 {
             if changed() {
-                return Some(start.elapsed().as_nanos() as u64);
+                return Spun::Hit(start.elapsed().as_nanos() as u64);
             }
             std::hint::spin_loop();
         }
-        if start.elapsed().as_nanos() as u64 >= budget_ns {
-            return None;
+        let now = start.elapsed().as_nanos() as u64;
+        if now - last > PREEMPTION_GAP_NS {
+            return Spun::Preempted;
+        }
+        last = now;
+        if now >= budget_ns {
+            return Spun::Expired;
         }
     }
 }

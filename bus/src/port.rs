@@ -434,6 +434,10 @@ impl<T: MessageTopic> crate::waiter::Wakeup for Subscriber<T> {
         &self.listener
     }
 
+    fn has_samples(&self) -> bool {
+        self.port.has_samples().unwrap_or(true)
+    }
+
     fn wake_source(&self) -> &WakeSource {
         &self.wake
     }
@@ -442,6 +446,10 @@ impl<T: MessageTopic> crate::waiter::Wakeup for Subscriber<T> {
 impl<T: SliceTopic> crate::waiter::Wakeup for SliceSubscriber<T> {
     fn listener(&self) -> &Listener<ipc::Service> {
         &self.listener
+    }
+
+    fn has_samples(&self) -> bool {
+        self.port.has_samples().unwrap_or(true)
     }
 
     fn wake_source(&self) -> &WakeSource {

@@ -71,6 +71,9 @@ pub trait Wakeup {
     fn listener(&self) -> &Listener<ipc::Service>;
     /// The doorbell its publishers ring.
     fn wake_source(&self) -> &WakeSource;
+    /// True if samples are queued (what [`WakeMode::Spin`] polls: the queue itself, so a
+    /// spinning receiver and its publisher share no other cache line).
+    fn has_samples(&self) -> bool;
 }
 
 /// Why [`Waiter::wait`] returned.
@@ -227,7 +230,13 @@ impl Waiter<'_, '_> {
             }
             match self.set.mode {
                 WakeMode::Spin => {
-                    let _ = bell::spin_until(bell::MAX_SPIN_NS, || self.any_changed(rings));
+                    let polled = bell::spin_until(bell::MAX_SPIN_NS, || self.any_queued());
+                    if matches!(polled, bell::Spun::Hit(_)) {
+                        return Ok(Wake::Ready {
+                            sources: self.queued(),
+                            peer_died: false,
+                        });
+                    }
                     continue;
                 }
                 WakeMode::Hybrid if !spun => {
@@ -241,12 +250,14 @@ impl Waiter<'_, '_> {
             at(Step::Checked);
             self.register(rings);
             at(Step::Registered);
-            if self.any_changed(rings) || self.alarm_changed() {
+            // The last look: the words as they are now are what the sleep waits to change
+            // (with a quorum they may have moved since `seen` without reaching it).
+            let Some(words) = self.recheck(rings) else {
                 self.unregister();
                 continue;
-            }
+            };
             at(Step::Rechecked);
-            let slept = self.sleep(signal_seen, deadline_ts);
+            let slept = self.sleep(&words, signal_seen, deadline_ts);
             self.unregister();
             match slept? {
                 Slept::Woken | Slept::TimedOut | Slept::Interrupted => {}
@@ -272,13 +283,28 @@ impl Waiter<'_, '_> {
             self.budget.set(budget);
             return false;
         }
-        let hit = bell::spin_until(allowance, || self.any_changed(rings));
-        match hit {
-            Some(spent) => budget.hit(spent),
-            None => budget.miss(),
+        let spun = bell::spin_until(allowance, || self.any_changed(rings));
+        match spun {
+            bell::Spun::Hit(spent) => budget.hit(spent),
+            bell::Spun::Expired => budget.miss(),
+            bell::Spun::Preempted => budget.preempted(),
         }
         self.budget.set(budget);
-        hit.is_some()
+        matches!(spun, bell::Spun::Hit(_))
+    }
+
+    fn any_queued(&self) -> bool {
+        self.sources.iter().any(|s| s.has_samples())
+    }
+
+    fn queued(&self) -> u64 {
+        let mut sources = 0;
+        for (k, s) in self.sources.iter().enumerate() {
+            if s.has_samples() {
+                sources |= 1 << k;
+            }
+        }
+        sources
     }
 
     fn any_changed(&self, rings: u32) -> bool {
@@ -353,30 +379,41 @@ impl Waiter<'_, '_> {
             let w = s.wake_source();
             w.bell.register(w.seen.get().wrapping_add(rings));
         }
-        if let Some(first) = self.sources.first() {
-            first
-                .wake_source()
-                .run
-                .register(self.alarm_seen.get().wrapping_add(1));
-        }
+        // Not on the run page: its alarm always wakes (it is rare), which spares every wait
+        // two atomic operations on a cache line that all processes of the run share.
     }
 
     fn unregister(&self) {
         for s in &self.sources {
             s.wake_source().bell.unregister();
         }
-        if let Some(first) = self.sources.first() {
-            first.wake_source().run.unregister();
-        }
     }
 
-    fn sleep(&self, signal_seen: u32, deadline: Option<libc::timespec>) -> Result<Slept, BusError> {
-        let mut entries = Vec::with_capacity(self.sources.len() + 2);
+    /// The current word of every source, or `None` if one is ready or the alarm rang.
+    fn recheck(&self, rings: u32) -> Option<Vec<u32>> {
+        let mut words = Vec::with_capacity(self.sources.len());
         for s in &self.sources {
             let w = s.wake_source();
+            let now = w.bell.value();
+            if bell::reached(now, w.seen.get().wrapping_add(rings)) {
+                return None;
+            }
+            words.push(now);
+        }
+        (!self.alarm_changed()).then_some(words)
+    }
+
+    fn sleep(
+        &self,
+        words: &[u32],
+        signal_seen: u32,
+        deadline: Option<libc::timespec>,
+    ) -> Result<Slept, BusError> {
+        let mut entries = Vec::with_capacity(self.sources.len() + 2);
+        for (s, &now) in self.sources.iter().zip(words) {
             entries.push(WaitEntry::new(
-                w.bell.word(),
-                w.seen.get(),
+                s.wake_source().bell.word(),
+                now,
                 Sharing::Processes,
             ));
         }
@@ -489,6 +526,20 @@ mod tests {
             assert!(wake.is_ready(0), "point {point}: {wake:?}");
             assert_eq!(inbox.drain(|_| {}).unwrap(), 3);
         }
+        // Two of three answers in: the waiter sleeps until its deadline instead of looping
+        // on the word that moved (it sleeps on the word's current value, not the seen one).
+        robots[0].send(report()).unwrap();
+        robots[1].send(report()).unwrap();
+        let mut looks = 0;
+        let wake = waiter
+            .wait_observed(Duration::from_millis(20), 3, |step| {
+                if step == Step::Rechecked {
+                    looks += 1;
+                }
+            })
+            .unwrap();
+        assert_eq!(wake, Wake::Timeout);
+        assert!(looks <= 3, "{looks} sleeps in one wait");
     }
 
     #[test]

@@ -340,16 +340,17 @@ fn io(what: &str) -> impl FnOnce(std::io::Error) -> BenchError + '_ {
     }
 }
 
-/// A byte stream (Unix or TCP), blocking or spinning on a non-blocking socket.
-pub(crate) struct StreamLink<S: Read + Write + AsRawFd> {
+/// The writing half of a byte stream (Unix or TCP); spins on a non-blocking socket that is
+/// full.
+pub(crate) struct StreamLink<S: Write + AsRawFd> {
     pub stream: S,
-    pub spin: bool,
     pub sender: u32,
     pub buf: Vec<u8>,
 }
 
-impl<S: Read + Write + AsRawFd> StreamLink<S> {
-    fn write_all(&mut self) -> Result<(), BenchError> {
+impl<S: Write + AsRawFd> Tx for StreamLink<S> {
+    fn send(&mut self, round: u64, words: usize) -> Result<(), BenchError> {
+        encode(&mut self.buf, self.sender, round, words);
         let mut at = 0;
         while at < self.buf.len() {
             match self.stream.write(&self.buf[at..]) {
@@ -362,22 +363,51 @@ impl<S: Read + Write + AsRawFd> StreamLink<S> {
         }
         Ok(())
     }
+}
 
-    /// Reads exactly `len` bytes into `buf[from..from + len]`; false on timeout before any.
-    fn read_exact(
-        &mut self,
-        from: usize,
-        len: usize,
-        deadline: Instant,
-    ) -> Result<bool, BenchError> {
-        self.buf.resize(from + len, 0);
-        let mut at = from;
-        while at < from + len {
-            match self.stream.read(&mut self.buf[at..from + len]) {
+/// Bytes asked for per `recv` beyond what the current frame needs.
+const READ_AHEAD: usize = 64 * 1024;
+
+/// The reading half of a byte stream, blocking or spinning on a non-blocking socket. Reads
+/// are buffered (one `recv` takes whatever is there, usually a whole small frame), as a real
+/// socket user would do.
+pub(crate) struct StreamReader<S: Read + AsRawFd> {
+    pub stream: S,
+    pub spin: bool,
+    buf: Vec<u8>,
+    start: usize,
+    end: usize,
+}
+
+impl<S: Read + AsRawFd> StreamReader<S> {
+    pub(crate) fn new(stream: S, spin: bool) -> Self {
+        Self {
+            stream,
+            spin,
+            buf: Vec::new(),
+            start: 0,
+            end: 0,
+        }
+    }
+
+    /// Makes `len` bytes available at `buf[start..]`; false on timeout before any byte.
+    fn fill(&mut self, len: usize, deadline: Instant) -> Result<bool, BenchError> {
+        if self.start + len > self.buf.len() {
+            self.buf.copy_within(self.start..self.end, 0);
+            self.end -= self.start;
+            self.start = 0;
+            if len + READ_AHEAD > self.buf.len() {
+                self.buf.resize(len + READ_AHEAD, 0);
+            }
+        }
+        let began = self.end > self.start;
+        while self.end - self.start < len {
+            let want = (self.start + len + READ_AHEAD).min(self.buf.len());
+            match self.stream.read(&mut self.buf[self.end..want]) {
                 Ok(0) => return Err(BenchError::Protocol("peer closed the stream".into())),
-                Ok(n) => at += n,
+                Ok(n) => self.end += n,
                 Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                    if at == from && Instant::now() >= deadline {
+                    if !began && self.end == self.start && Instant::now() >= deadline {
                         return Ok(false);
                     }
                     if self.spin {
@@ -390,32 +420,31 @@ impl<S: Read + Write + AsRawFd> StreamLink<S> {
         }
         Ok(true)
     }
-}
 
-impl<S: Read + Write + AsRawFd> Tx for StreamLink<S> {
-    fn send(&mut self, round: u64, words: usize) -> Result<(), BenchError> {
-        encode(&mut self.buf, self.sender, round, words);
-        self.write_all()
+    /// True if bytes of a further frame are buffered.
+    pub(crate) fn buffered(&self) -> bool {
+        self.end > self.start
     }
 }
 
-impl<S: Read + Write + AsRawFd> Rx for StreamLink<S> {
+impl<S: Read + AsRawFd> Rx for StreamReader<S> {
     fn recv(&mut self, timeout: Duration, out: &mut Vec<Got>) -> Result<(), BenchError> {
         let deadline = Instant::now() + timeout;
-        if !self.read_exact(0, WIRE_HEADER, deadline)? {
+        if !self.fill(WIRE_HEADER, deadline)? {
             return Ok(());
         }
-        let (sender, round, sent_ns, words) = decode_header(&self.buf);
+        let (sender, round, sent_ns, words) = decode_header(&self.buf[self.start..]);
         if words > bus::probe::MAX_PROBE_WORDS {
             return Err(BenchError::Protocol(format!("{words} words announced")));
         }
-        // The rest of a sample that has begun is always read, whatever the deadline.
-        self.read_exact(
-            WIRE_HEADER,
-            words * 8,
+        // The rest of a frame that has begun is always read, whatever the deadline.
+        self.fill(
+            WIRE_HEADER + words * 8,
             Instant::now() + Duration::from_secs(3600),
         )?;
-        let intact = payload_intact(round, &self.buf[WIRE_HEADER..]);
+        let at = self.start + WIRE_HEADER;
+        let intact = payload_intact(round, &self.buf[at..at + words * 8]);
+        self.start = at + words * 8;
         out.push(Got {
             sender,
             round,
@@ -503,7 +532,7 @@ impl Tx for MultiStreamTx {
 
 /// Reads frames from many TCP streams through epoll (fan-in).
 pub(crate) struct MultiStreamRx {
-    pub streams: Vec<StreamLink<std::net::TcpStream>>,
+    pub streams: Vec<StreamReader<std::net::TcpStream>>,
     pub epoll: i32,
 }
 
@@ -524,12 +553,7 @@ impl MultiStreamRx {
             if unsafe { libc::epoll_ctl(epoll, libc::EPOLL_CTL_ADD, s.as_raw_fd(), &mut ev) } != 0 {
                 return Err(io("epoll_ctl")(std::io::Error::last_os_error()));
             }
-            links.push(StreamLink {
-                stream: s,
-                spin: false,
-                sender: 0,
-                buf: Vec::new(),
-            });
+            links.push(StreamReader::new(s, false));
         }
         Ok(Self {
             streams: links,
@@ -564,6 +588,9 @@ impl Rx for MultiStreamRx {
                 // Data is there: one frame is read whole (a frame split by the network
                 // stack is completed by the blocking read).
                 link.recv(Duration::from_secs(3600), out)?;
+                while link.buffered() {
+                    link.recv(Duration::from_secs(3600), out)?;
+                }
             }
         }
         Ok(())

@@ -28,8 +28,9 @@ use rand::{RngExt, SeedableRng};
 use board::Board;
 use links::{
     BusRx, BusSliceRx, BusSliceTx, BusTx, DatagramRx, DatagramTx, Got, MultiStreamRx,
-    MultiStreamTx, RawRx, RawSliceRx, RawSliceTx, RawTx, Rx, StreamLink, Tx,
+    MultiStreamTx, RawRx, RawSliceRx, RawSliceTx, RawTx, Rx, StreamLink, StreamReader, Tx,
 };
+pub use peers::Launcher;
 use peers::Peers;
 
 /// Errors of the benchmark.
@@ -114,6 +115,19 @@ pub struct BenchArgs {
     /// Peer counts of the fan-out and fan-in tests.
     #[arg(long, value_delimiter = ',', default_values_t = [10u32, 50, 100])]
     pub peers: Vec<u32>,
+    /// Only these transports (default: all).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub transports: Vec<Transport>,
+    /// Only these wake modes (default: all).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub wakes: Vec<WakeKind>,
+    /// Ping-pong payloads in bytes, multiples of 8 up to 1 MiB (default: 8, 4096, 65536,
+    /// 1048576).
+    #[arg(long, value_delimiter = ',')]
+    pub payloads: Vec<usize>,
+    /// Ping-pong round trips per payload (default: by payload and --quick).
+    #[arg(long)]
+    pub samples: Option<u64>,
     /// Tiny sample counts, for the smoke test.
     #[arg(long, hide = true)]
     pub smoke: bool,
@@ -199,7 +213,7 @@ const ANSWER_PATIENCE: Duration = Duration::from_secs(2);
 const STARTUP: Duration = Duration::from_secs(30);
 
 struct Plan {
-    pingpong: [(usize, u64); 4],
+    pingpong: Vec<(usize, u64)>,
     fanout_rounds: u64,
     fanin_messages: u64,
 }
@@ -208,19 +222,19 @@ impl Plan {
     fn new(args: &BenchArgs) -> Self {
         if args.smoke {
             Plan {
-                pingpong: [(1, 20), (512, 20), (8192, 5), (131_072, 3)],
+                pingpong: vec![(1, 20), (512, 20), (8192, 5), (131_072, 3)],
                 fanout_rounds: 5,
                 fanin_messages: 5,
             }
         } else if args.quick {
             Plan {
-                pingpong: [(1, 3000), (512, 2000), (8192, 500), (131_072, 100)],
+                pingpong: vec![(1, 3000), (512, 2000), (8192, 500), (131_072, 100)],
                 fanout_rounds: 150,
                 fanin_messages: 20,
             }
         } else {
             Plan {
-                pingpong: [(1, 20_000), (512, 20_000), (8192, 5000), (131_072, 1000)],
+                pingpong: vec![(1, 20_000), (512, 20_000), (8192, 5000), (131_072, 1000)],
                 fanout_rounds: 2000,
                 fanin_messages: 200,
             }
@@ -315,15 +329,38 @@ impl Drop for RowRun {
 
 /// Runs the benchmark, prints the table (and writes the JSON). Returns the rows.
 pub fn run(args: &BenchArgs) -> Result<Vec<Row>, BenchError> {
-    let plan = Plan::new(args);
+    run_with(args, &Launcher::this_binary()?)
+}
+
+/// Like [`run`], with the peers started by `launcher`.
+pub fn run_with(args: &BenchArgs, launcher: &Launcher) -> Result<Vec<Row>, BenchError> {
+    let mut plan = Plan::new(args);
+    if !args.payloads.is_empty() {
+        let words: Vec<usize> = args
+            .payloads
+            .iter()
+            .map(|b| (b / 8).clamp(1, bus::probe::MAX_PROBE_WORDS))
+            .collect();
+        plan.pingpong.retain(|(w, _)| words.contains(w));
+        for w in words {
+            if !plan.pingpong.iter().any(|(pw, _)| *pw == w) {
+                plan.pingpong.push((w, 1000));
+            }
+        }
+    }
+    if let Some(n) = args.samples {
+        for p in &mut plan.pingpong {
+            p.1 = n.max(1);
+        }
+    }
     let wants = |t: TestKind| args.only.is_empty() || args.only.contains(&t);
+    let picked = |t: Transport, w: WakeKind| {
+        (args.transports.is_empty() || args.transports.contains(&t))
+            && (args.wakes.is_empty() || args.wakes.contains(&w))
+    };
     let started = Instant::now();
     let mut rows = Vec::new();
     let mut failures = Vec::new();
-    let exe = std::env::current_exe().map_err(|source| BenchError::Io {
-        what: "find the own executable".into(),
-        source,
-    })?;
     let mut leftovers = 0usize;
     let mut record = |label: String, result: Result<(Row, usize), BenchError>| match result {
         Ok((row, left)) => {
@@ -357,9 +394,12 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Row>, BenchError> {
                 (Transport::Uds, WakeKind::Spin),
                 (Transport::Tcp, WakeKind::Spin),
             ] {
+                if !picked(transport, wake) {
+                    continue;
+                }
                 record(
                     "pingpong".into(),
-                    pingpong(&exe, transport, wake, words, samples),
+                    pingpong(launcher, transport, wake, words, samples),
                 );
             }
         }
@@ -376,9 +416,12 @@ pub fn run(args: &BenchArgs) -> Result<Vec<Row>, BenchError> {
                 (Transport::Tcp, WakeKind::Blocking),
                 (Transport::Bus, WakeKind::Hybrid),
             ] {
+                if !picked(transport, wake) {
+                    continue;
+                }
                 let result = match test {
-                    TestKind::Fanout => fanout(&exe, transport, wake, n, plan.fanout_rounds),
-                    _ => fanin(&exe, transport, wake, n, plan.fanin_messages),
+                    TestKind::Fanout => fanout(launcher, transport, wake, n, plan.fanout_rounds),
+                    _ => fanin(launcher, transport, wake, n, plan.fanin_messages),
                 };
                 record(format!("{test:?}").to_lowercase(), result);
             }
@@ -539,19 +582,22 @@ fn accept_all<S>(
 // ---- ping-pong -----------------------------------------------------------------------------
 
 fn pingpong(
-    exe: &std::path::Path,
+    launcher: &Launcher,
     transport: Transport,
     wake: WakeKind,
     words: usize,
     samples: u64,
 ) -> Result<(Row, usize), BenchError> {
     let run = RowRun::new(2)?;
-    let mut children = Peers::new(exe);
+    let mut children = Peers::new(launcher);
     let spin = wake == WakeKind::Spin;
-    let warmup = (samples / 10).clamp(5, 200);
+    let warmup = if samples < 50 {
+        1
+    } else {
+        (samples / 10).clamp(5, 200)
+    };
     let mut lat = Latencies::new();
-    let lost;
-    match transport {
+    let lost = match transport {
         Transport::Bus => {
             let bus = Bus::join(&run.config, "bench-ping")?;
             let mut tx = BusSliceTx {
@@ -567,7 +613,7 @@ fn pingpong(
             };
             children.spawn(&peer_args(Role::Pong, transport, wake, 0, 1, &[], &run))?;
             run.wait_ready(1, &mut children)?;
-            lost = ping_loop(&mut tx, &mut rx, words, warmup, samples, &mut lat)?;
+            ping_loop(&mut tx, &mut rx, words, warmup, samples, &mut lat)?
         }
         Transport::Iceoryx2 => {
             let bus = Bus::join(&run.config, "bench-ping")?;
@@ -578,7 +624,7 @@ fn pingpong(
             let sub = RawSliceReceiver::<PongTopic>::new(&bus)?;
             children.spawn(&peer_args(Role::Pong, transport, wake, 0, 1, &[], &run))?;
             run.wait_ready(1, &mut children)?;
-            lost = if spin {
+            if spin {
                 let mut rx = RawSliceRx {
                     port: &sub,
                     waiter: None,
@@ -592,7 +638,7 @@ fn pingpong(
                     };
                     ping_loop(&mut tx, &mut rx, words, warmup, samples, &mut lat)
                 })?
-            };
+            }
         }
         Transport::Uds => {
             let path = run.dir.join("pingpong.sock");
@@ -608,18 +654,12 @@ fn pingpong(
                 .map_err(io_err("uds timeout"))?;
             let mut tx = StreamLink {
                 stream: stream.try_clone().map_err(io_err("uds clone"))?,
-                spin,
                 sender: 0,
                 buf: Vec::new(),
             };
-            let mut rx = StreamLink {
-                stream,
-                spin,
-                sender: 0,
-                buf: Vec::new(),
-            };
+            let mut rx = StreamReader::new(stream, spin);
             run.wait_ready(1, &mut children)?;
-            lost = ping_loop(&mut tx, &mut rx, words, warmup, samples, &mut lat)?;
+            ping_loop(&mut tx, &mut rx, words, warmup, samples, &mut lat)?
         }
         Transport::Tcp => {
             let listener =
@@ -644,20 +684,14 @@ fn pingpong(
                 .map_err(io_err("tcp timeout"))?;
             let mut tx = StreamLink {
                 stream: stream.try_clone().map_err(io_err("tcp clone"))?,
-                spin,
                 sender: 0,
                 buf: Vec::new(),
             };
-            let mut rx = StreamLink {
-                stream,
-                spin,
-                sender: 0,
-                buf: Vec::new(),
-            };
+            let mut rx = StreamReader::new(stream, spin);
             run.wait_ready(1, &mut children)?;
-            lost = ping_loop(&mut tx, &mut rx, words, warmup, samples, &mut lat)?;
+            ping_loop(&mut tx, &mut rx, words, warmup, samples, &mut lat)?
         }
-    }
+    };
     let peer_lost = children.finish(&run)?;
     let left = finish_row(run)?;
     Ok((
@@ -712,7 +746,7 @@ fn ping_loop(
 // ---- fan-out -------------------------------------------------------------------------------
 
 fn fanout(
-    exe: &std::path::Path,
+    launcher: &Launcher,
     transport: Transport,
     wake: WakeKind,
     n: u32,
@@ -725,7 +759,7 @@ fn fanout(
         )));
     }
     let run = RowRun::new(n)?;
-    let mut children = Peers::new(exe);
+    let mut children = Peers::new(launcher);
     let mut lat = Latencies::new();
     let spawn_all = |children: &mut Peers, extra: &[String]| -> Result<(), BenchError> {
         for i in 0..n {
@@ -855,7 +889,7 @@ fn fanin_period_us(n: u32) -> u64 {
 }
 
 fn fanin(
-    exe: &std::path::Path,
+    launcher: &Launcher,
     transport: Transport,
     wake: WakeKind,
     n: u32,
@@ -868,7 +902,7 @@ fn fanin(
         )));
     }
     let run = RowRun::new(n)?;
-    let mut children = Peers::new(exe);
+    let mut children = Peers::new(launcher);
     let mut lat = Latencies::new();
     let period = fanin_period_us(n);
     let base_extra = vec![
@@ -906,8 +940,7 @@ fn fanin(
             };
             spawn_all(&mut children, &[])?;
             run.wait_ready(n, &mut children)?;
-            let got = fanin_loop(&mut rx, &run, expected, period, messages, &mut lat)?;
-            got.saturating_sub(sub.stats().dropped())
+            fanin_loop(&mut rx, &run, expected, period, messages, &mut lat)?
         }
         Transport::Iceoryx2 => {
             let bus = Bus::join(&run.config, "bench-fanin")?;
@@ -1073,16 +1106,10 @@ pub fn peer(args: &PeerArgs) -> Result<(), BenchError> {
                 .map_err(io_err("uds timeout"))?;
             let mut tx = StreamLink {
                 stream: stream.try_clone().map_err(io_err("uds clone"))?,
-                spin,
                 sender: 1,
                 buf: Vec::new(),
             };
-            let mut rx = StreamLink {
-                stream,
-                spin,
-                sender: 1,
-                buf: Vec::new(),
-            };
+            let mut rx = StreamReader::new(stream, spin);
             ready();
             pong_loop(&mut tx, &mut rx, &board)
         }
@@ -1096,16 +1123,10 @@ pub fn peer(args: &PeerArgs) -> Result<(), BenchError> {
                 .map_err(io_err("tcp timeout"))?;
             let mut tx = StreamLink {
                 stream: stream.try_clone().map_err(io_err("tcp clone"))?,
-                spin,
                 sender: 1,
                 buf: Vec::new(),
             };
-            let mut rx = StreamLink {
-                stream,
-                spin,
-                sender: 1,
-                buf: Vec::new(),
-            };
+            let mut rx = StreamReader::new(stream, spin);
             ready();
             pong_loop(&mut tx, &mut rx, &board)
         }
@@ -1151,12 +1172,7 @@ pub fn peer(args: &PeerArgs) -> Result<(), BenchError> {
             stream
                 .set_read_timeout(Some(PEER_PATIENCE))
                 .map_err(io_err("tcp timeout"))?;
-            let mut rx = StreamLink {
-                stream,
-                spin: false,
-                sender: 0,
-                buf: Vec::new(),
-            };
+            let mut rx = StreamReader::new(stream, false);
             ready();
             fanout_sub_loop(&mut rx, &board, index, args.peers)
         }
@@ -1192,7 +1208,6 @@ pub fn peer(args: &PeerArgs) -> Result<(), BenchError> {
             stream.set_nodelay(true).map_err(io_err("tcp nodelay"))?;
             let mut tx = StreamLink {
                 stream,
-                spin: false,
                 sender: args.index,
                 buf: Vec::new(),
             };
@@ -1281,4 +1296,51 @@ fn fanin_pub_loop(tx: &mut dyn Tx, board: &Board, args: &PeerArgs) -> Result<(),
     // Stay until the parent has everything: a publisher that leaves may take its samples.
     Board::wait_at_least(&head.stop, 1, PEER_PATIENCE);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct PeerCli {
+        #[command(flatten)]
+        peer: PeerArgs,
+    }
+
+    /// Every test, transport and wake mode once, with two peers and a handful of samples:
+    /// nothing may be lost, no peer may fail, no file may stay. No timing is asserted.
+    #[test]
+    fn every_row_runs_between_processes_and_leaves_nothing() {
+        let args = BenchArgs {
+            quick: false,
+            json: None,
+            only: vec![],
+            peers: vec![2],
+            transports: vec![],
+            wakes: vec![],
+            payloads: vec![],
+            samples: None,
+            smoke: true,
+        };
+        let rows = run_with(&args, &Launcher::test_harness().unwrap()).unwrap();
+        assert_eq!(rows.len(), 4 * 9 + 2 * 5);
+        for r in &rows {
+            assert_eq!(r.lost, 0, "{r:?}");
+            assert!(r.samples > 0, "{r:?}");
+            assert!(r.p50_us > 0.0 && r.p50_us <= r.max_us, "{r:?}");
+        }
+    }
+
+    /// The peer process of the test above (this test binary, started by it).
+    #[test]
+    #[ignore = "a bench peer; started by every_row_runs_between_processes_and_leaves_nothing"]
+    fn bench_peer_process() {
+        let raw = std::env::var(peers::PEER_ARGS_ENV).unwrap();
+        let argv = std::iter::once("peer".to_string()).chain(raw.split('\u{1f}').map(String::from));
+        let cli = PeerCli::try_parse_from(argv).unwrap();
+        peer(&cli.peer).unwrap();
+    }
 }

@@ -2,7 +2,7 @@
 //! reaped on drop), and their exits checked.
 
 use std::os::unix::process::CommandExt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -11,25 +11,73 @@ use super::{BenchError, RowRun};
 /// How long peers may take to leave after the stop request.
 const LEAVE: Duration = Duration::from_secs(10);
 
-pub(crate) struct Peers {
+/// Where the peers' arguments go when the peer is a test binary.
+pub(crate) const PEER_ARGS_ENV: &str = "BENCH_BUS_PEER_ARGS";
+
+/// How peer processes are started.
+#[derive(Debug, Clone)]
+pub struct Launcher {
     exe: PathBuf,
+    /// The executable is this crate's unit-test binary, whose ignored test
+    /// `bench_peer_process` runs the peer (arguments in [`PEER_ARGS_ENV`]).
+    harness: bool,
+}
+
+impl Launcher {
+    /// Peers are `bench-peer` subcommands of the running executable.
+    pub fn this_binary() -> Result<Self, BenchError> {
+        Ok(Self {
+            exe: std::env::current_exe().map_err(|source| BenchError::Io {
+                what: "find the own executable".into(),
+                source,
+            })?,
+            harness: false,
+        })
+    }
+
+    /// Peers are the running unit-test binary (for the smoke test).
+    #[cfg(test)]
+    pub(crate) fn test_harness() -> Result<Self, BenchError> {
+        Ok(Self {
+            harness: true,
+            ..Self::this_binary()?
+        })
+    }
+
+    fn command(&self, args: &[String]) -> Command {
+        let mut cmd = Command::new(&self.exe);
+        if self.harness {
+            cmd.args([
+                "--exact",
+                "bench_bus::tests::bench_peer_process",
+                "--ignored",
+                "--test-threads=1",
+            ])
+            .env(PEER_ARGS_ENV, args.join("\u{1f}"));
+        } else {
+            cmd.arg("bench-peer").args(args);
+        }
+        cmd
+    }
+}
+
+pub(crate) struct Peers {
+    launcher: Launcher,
     children: Vec<Child>,
 }
 
 impl Peers {
-    pub(crate) fn new(exe: &Path) -> Self {
+    pub(crate) fn new(launcher: &Launcher) -> Self {
         Self {
-            exe: exe.to_path_buf(),
+            launcher: launcher.clone(),
             children: Vec::new(),
         }
     }
 
-    /// Starts `exe bench-peer args…`.
+    /// Starts a peer with `args`.
     pub(crate) fn spawn(&mut self, args: &[String]) -> Result<(), BenchError> {
-        let mut cmd = Command::new(&self.exe);
-        cmd.arg("bench-peer")
-            .args(args)
-            .stdin(Stdio::null())
+        let mut cmd = self.launcher.command(args);
+        cmd.stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::inherit());
         let parent = std::process::id();
@@ -52,7 +100,7 @@ impl Peers {
             });
         }
         let child = cmd.spawn().map_err(|source| BenchError::Io {
-            what: format!("start {} bench-peer", self.exe.display()),
+            what: format!("start {} bench-peer", self.launcher.exe.display()),
             source,
         })?;
         self.children.push(child);
