@@ -1301,7 +1301,14 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
         println!("note: {n}");
     }
     let json = serde_json::to_string_pretty(&report)?;
-    std::fs::write(&cfg.json, json).with_context(|| format!("writing {}", cfg.json.display()))?;
+    if let Some(dir) = cfg.json.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    // Written aside and renamed, so that a failure never leaves half a report.
+    let tmp = cfg.json.with_extension("json.partial");
+    std::fs::write(&tmp, json).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &cfg.json)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), cfg.json.display()))?;
     println!("\nJSON report: {}", cfg.json.display());
     Ok(())
 }

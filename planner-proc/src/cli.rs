@@ -92,8 +92,8 @@ pub struct BenchArgs {
     /// Small time limits and a subset of the instances (for CI).
     #[arg(long)]
     pub quick: bool,
-    /// Where to write the JSON report.
-    #[arg(long, default_value = "planner-bench.json")]
+    /// Where to write the JSON report (its directory is created if missing).
+    #[arg(long, default_value = "target/planner-bench.json")]
     pub json: PathBuf,
     /// Directory of the WTA instances.
     #[arg(long, default_value = "../shared/bench/wta")]

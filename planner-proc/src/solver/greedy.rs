@@ -1,7 +1,7 @@
 //! Maximum marginal return, budget-aware. Lazy evaluation is exact here because a goal's
 //! marginal gains only fall as robots join it (the objective is submodular per goal).
 
-use crate::model::{Evaluator, Problem};
+use crate::model::{Evaluator, ObjectiveKind, Problem};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -75,9 +75,162 @@ fn best_entry(ev: &Evaluator<'_>, i: usize, rank: Rank, stamps: &[u32]) -> Optio
     best
 }
 
+/// Ranking key of pair (i, j) now, if it is worth anything and fits.
+fn entry(ev: &Evaluator<'_>, i: usize, j: usize, rank: Rank, stamp: u32) -> Option<Entry> {
+    let pb = ev.problem();
+    let cost = pb.cost(i, j);
+    if ev.count(j) >= pb.capacity(j) || !ev.budget_allows(cost) {
+        return None;
+    }
+    let gain = ev.gain_of_joining(i, j);
+    if gain <= MIN_GAIN {
+        return None;
+    }
+    let (free, key) = match rank {
+        Rank::Gain => (false, gain),
+        Rank::Ratio if cost <= 1e-12 => (true, gain),
+        Rank::Ratio => (false, gain / cost),
+    };
+    Some(Entry {
+        free,
+        key,
+        robot: i as u32,
+        goal: j as u32,
+        stamp,
+    })
+}
+
 /// Assigns idle robots greedily until nothing with a positive gain fits. Returns the number of
 /// robots assigned.
+///
+/// Small refills keep one heap entry per idle robot (its best goal); large ones one entry per
+/// (robot, goal) pair, so that a goal's change only re-ranks the pairs that reach the top
+/// instead of whole robot rows (identical robots would otherwise make it quadratic).
 pub(crate) fn fill(ev: &mut Evaluator<'_>, rank: Rank) -> u64 {
+    let pb = ev.problem();
+    let idle = (0..pb.robots())
+        .filter(|&i| ev.goal_of(i).is_none())
+        .count();
+    if idle <= 64 {
+        return fill_by_robot(ev, rank);
+    }
+    if pb.objective_kind() == ObjectiveKind::Saturating || rank == Rank::Gain {
+        return fill_by_goal(ev, rank);
+    }
+    let mut stamps = vec![0u32; pb.goals()];
+    let mut entries = Vec::new();
+    for i in 0..pb.robots() {
+        if ev.goal_of(i).is_none() {
+            for &j in pb.candidates(i) {
+                if let Some(e) = entry(ev, i, j as usize, rank, 0) {
+                    entries.push(e);
+                }
+            }
+        }
+    }
+    let mut heap = BinaryHeap::from(entries);
+    let mut picks = 0;
+    while let Some(e) = heap.pop() {
+        let i = e.robot as usize;
+        let j = e.goal as usize;
+        if ev.goal_of(i).is_some() {
+            continue;
+        }
+        if e.stamp != stamps[j] {
+            // Gains only fall, so the stale key was an upper bound: re-rank and push back.
+            if let Some(e) = entry(ev, i, j, rank, stamps[j]) {
+                heap.push(e);
+            }
+            continue;
+        }
+        if ev.count(j) >= pb.capacity(j) || !ev.budget_allows(pb.cost(i, j)) {
+            continue;
+        }
+        ev.apply_move(i, Some(j));
+        stamps[j] = stamps[j].wrapping_add(1);
+        picks += 1;
+    }
+    picks
+}
+
+/// Static order of the robots for one goal. A goal's gain for robot i is `w_j S_j e_ij`
+/// (saturating) or `w_j (min(1, A_j + e_ij) - min(1, A_j))` (additive): both rise with `e_ij` at
+/// any state, and for the saturating objective the gain per cost is `w_j S_j e_ij / c_ij`, so
+/// each goal can rank its robots once.
+fn static_key(pb: &Problem, i: usize, j: usize, rank: Rank) -> (bool, f64) {
+    let e = pb.e(i, j);
+    let c = pb.cost(i, j);
+    match rank {
+        Rank::Gain => (false, e),
+        Rank::Ratio if c <= 1e-12 => (true, e),
+        Rank::Ratio => (false, e / c),
+    }
+}
+
+/// [`fill`] with one heap entry per goal: its best idle robot that still fits.
+fn fill_by_goal(ev: &mut Evaluator<'_>, rank: Rank) -> u64 {
+    let pb = ev.problem();
+    let m = pb.goals();
+    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); m];
+    for i in 0..pb.robots() {
+        if ev.goal_of(i).is_none() {
+            for &j in pb.candidates(i) {
+                lists[j as usize].push(i as u32);
+            }
+        }
+    }
+    for (j, list) in lists.iter_mut().enumerate() {
+        list.sort_by(|&a, &b| {
+            let (fa, ka) = static_key(pb, a as usize, j, rank);
+            let (fb, kb) = static_key(pb, b as usize, j, rank);
+            fb.cmp(&fa).then(kb.total_cmp(&ka)).then(a.cmp(&b))
+        });
+    }
+    let mut pos = vec![0usize; m];
+    let mut stamps = vec![0u32; m];
+    // The goal's best remaining robot, skipping assigned ones and those the budget no longer
+    // allows (it only shrinks, so they never fit this goal again).
+    let top = |ev: &Evaluator<'_>, j: usize, pos: &mut [usize], stamps: &[u32]| -> Option<Entry> {
+        if ev.count(j) >= pb.capacity(j) {
+            return None;
+        }
+        while let Some(&i) = lists[j].get(pos[j]) {
+            let i = i as usize;
+            if ev.goal_of(i).is_some() || !ev.budget_allows(pb.cost(i, j)) {
+                pos[j] += 1;
+                continue;
+            }
+            // Later robots gain less: a worthless top ends the goal.
+            return entry(ev, i, j, rank, stamps[j]);
+        }
+        None
+    };
+    let mut heap = BinaryHeap::with_capacity(m);
+    for j in 0..m {
+        if let Some(e) = top(ev, j, &mut pos, &stamps) {
+            heap.push(e);
+        }
+    }
+    let mut picks = 0;
+    while let Some(e) = heap.pop() {
+        let (i, j) = (e.robot as usize, e.goal as usize);
+        let valid = e.stamp == stamps[j]
+            && ev.goal_of(i).is_none()
+            && ev.count(j) < pb.capacity(j)
+            && ev.budget_allows(pb.cost(i, j));
+        if valid {
+            ev.apply_move(i, Some(j));
+            stamps[j] = stamps[j].wrapping_add(1);
+            picks += 1;
+        }
+        if let Some(e) = top(ev, j, &mut pos, &stamps) {
+            heap.push(e);
+        }
+    }
+    picks
+}
+
+fn fill_by_robot(ev: &mut Evaluator<'_>, rank: Rank) -> u64 {
     let pb = ev.problem();
     let mut stamps = vec![0u32; pb.goals()];
     let mut heap = BinaryHeap::with_capacity(pb.robots());
