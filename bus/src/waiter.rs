@@ -579,6 +579,72 @@ mod tests {
         assert!(!waiter.alarm_changed());
     }
 
+    /// A peer that dies: its node is swept, iceoryx2 tells the listeners, the alarm wakes the
+    /// sleeping waiter, and the wake-up says a peer died.
+    #[test]
+    fn a_dead_peer_is_reported() {
+        use std::io::BufRead;
+        let files = Files(BusConfig::unique(&std::env::temp_dir(), 4).unwrap());
+        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let _services = bus.create_services().unwrap();
+        let inbox = bus.subscriber::<ReportTopic>().unwrap();
+        let set = WaitSet::new().unwrap();
+        let waiter = set.attach(&[&inbox]).unwrap();
+        let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "waiter::tests::dead_peer_child",
+                "--ignored",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .env("BUS_DEAD_PEER", files.0.to_args().join("\u{1f}"))
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let out = std::io::BufReader::new(child.stdout.take().unwrap());
+        // The child says when its publisher is up (a read, not a sleep).
+        for line in out.lines() {
+            if line.unwrap().contains("peer ready") {
+                break;
+            }
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let dead = crate::liveness::sweep_dead_nodes(&bus).unwrap();
+        assert_eq!(dead.len(), 1, "{dead:?}");
+        crate::bell::announce_peer_death(&files.0).unwrap();
+        let wake = waiter.wait(Duration::from_secs(600)).unwrap();
+        assert_eq!(
+            wake,
+            Wake::Ready {
+                sources: 1,
+                peer_died: true
+            }
+        );
+    }
+
+    #[test]
+    #[ignore = "the peer of a_dead_peer_is_reported; killed by it"]
+    fn dead_peer_child() {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Cli {
+            #[command(flatten)]
+            bus: BusConfig,
+        }
+        let raw = std::env::var("BUS_DEAD_PEER").unwrap();
+        let argv = std::iter::once("peer".to_string()).chain(raw.split('\u{1f}').map(String::from));
+        let cli = Cli::try_parse_from(argv).unwrap();
+        let bus = Bus::join(&cli.bus, "robot-1").unwrap();
+        let _outbox = bus.publisher::<ReportTopic>(1).unwrap();
+        println!("peer ready");
+        // Blocks until the parent kills this process.
+        let mut line = String::new();
+        let _ = std::io::stdin().read_line(&mut line);
+    }
+
     /// Run by itself in a child process (see `termination_ends_a_wait`): raises SIGTERM.
     #[test]
     #[ignore = "raises SIGTERM in its own process; run through termination_ends_a_wait"]

@@ -474,41 +474,51 @@ impl Tx for DatagramTx {
     }
 }
 
-/// Datagrams from one bound Unix datagram socket.
+/// Datagrams from one bound Unix datagram socket: one blocking `recv` per datagram, as a lean
+/// socket user would do (the receive timeout is set once, in slices of [`DATAGRAM_SLICE`]).
 pub(crate) struct DatagramRx {
-    pub socket: std::os::unix::net::UnixDatagram,
-    pub buf: Vec<u8>,
+    socket: std::os::unix::net::UnixDatagram,
+    buf: Vec<u8>,
+}
+
+/// The receive timeout of a [`DatagramRx`]; longer waits are made of several.
+const DATAGRAM_SLICE: Duration = Duration::from_millis(100);
+
+impl DatagramRx {
+    pub(crate) fn new(socket: std::os::unix::net::UnixDatagram) -> Result<Self, BenchError> {
+        socket
+            .set_read_timeout(Some(DATAGRAM_SLICE))
+            .map_err(io("datagram timeout"))?;
+        Ok(Self {
+            socket,
+            buf: vec![0; WIRE_HEADER + 64],
+        })
+    }
 }
 
 impl Rx for DatagramRx {
     fn recv(&mut self, timeout: Duration, out: &mut Vec<Got>) -> Result<(), BenchError> {
-        self.buf
-            .resize(WIRE_HEADER + bus::probe::MAX_PROBE_WORDS * 8, 0);
-        self.socket
-            .set_read_timeout(Some(timeout.max(Duration::from_micros(1))))
-            .map_err(io("datagram timeout"))?;
-        match self.socket.recv(&mut self.buf) {
-            Ok(n) => {
-                if let Some(got) = decode(&self.buf[..n]) {
-                    out.push(got);
-                }
-                // Whatever else is queued, without blocking.
-                self.socket
-                    .set_nonblocking(true)
-                    .map_err(io("datagram mode"))?;
-                while let Ok(n) = self.socket.recv(&mut self.buf) {
+        let deadline = Instant::now() + timeout;
+        loop {
+            match self.socket.recv(&mut self.buf) {
+                Ok(n) => {
                     if let Some(got) = decode(&self.buf[..n]) {
                         out.push(got);
                     }
+                    return Ok(());
                 }
-                self.socket
-                    .set_nonblocking(false)
-                    .map_err(io("datagram mode"))?;
-                Ok(())
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+                    ) =>
+                {
+                    if Instant::now() >= deadline {
+                        return Ok(());
+                    }
+                }
+                Err(e) => return Err(io("datagram recv")(e)),
             }
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => Ok(()),
-            Err(e) if e.kind() == ErrorKind::Interrupted => Ok(()),
-            Err(e) => Err(io("datagram recv")(e)),
         }
     }
 }

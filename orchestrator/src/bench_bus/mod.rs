@@ -958,10 +958,7 @@ fn fanin(
         Transport::Uds => {
             let socket = std::os::unix::net::UnixDatagram::bind(run.dir.join("fanin.sock"))
                 .map_err(io_err("bind uds"))?;
-            let mut rx = DatagramRx {
-                socket,
-                buf: Vec::new(),
-            };
+            let mut rx = DatagramRx::new(socket)?;
             spawn_all(&mut children, &[])?;
             run.wait_ready(n, &mut children)?;
             fanin_loop(&mut rx, &run, expected, period, messages, &mut lat)?
@@ -1140,7 +1137,7 @@ pub fn peer(args: &PeerArgs) -> Result<(), BenchError> {
                 waiter: &waiter,
             };
             ready();
-            fanout_sub_loop(&mut rx, &board, index, args.peers)
+            fanout_sub_loop(&mut rx, &board, index)
         }
         (Role::FanoutSub, Transport::Iceoryx2) => {
             let bus = Bus::join(&args.bus, &format!("bench-sub-{index}"))?;
@@ -1151,19 +1148,16 @@ pub fn peer(args: &PeerArgs) -> Result<(), BenchError> {
                     port: &sub,
                     waiter: Some(w),
                 };
-                fanout_sub_loop(&mut rx, &board, index, args.peers)
+                fanout_sub_loop(&mut rx, &board, index)
             })
         }
         (Role::FanoutSub, Transport::Uds) => {
             let socket =
                 std::os::unix::net::UnixDatagram::bind(dir.join(format!("fanout-{index}.sock")))
                     .map_err(io_err("uds bind"))?;
-            let mut rx = DatagramRx {
-                socket,
-                buf: Vec::new(),
-            };
+            let mut rx = DatagramRx::new(socket)?;
             ready();
-            fanout_sub_loop(&mut rx, &board, index, args.peers)
+            fanout_sub_loop(&mut rx, &board, index)
         }
         (Role::FanoutSub, Transport::Tcp) => {
             let stream = std::net::TcpStream::connect(("127.0.0.1", args.port))
@@ -1174,7 +1168,7 @@ pub fn peer(args: &PeerArgs) -> Result<(), BenchError> {
                 .map_err(io_err("tcp timeout"))?;
             let mut rx = StreamReader::new(stream, false);
             ready();
-            fanout_sub_loop(&mut rx, &board, index, args.peers)
+            fanout_sub_loop(&mut rx, &board, index)
         }
         (Role::FaninPub, Transport::Bus) => {
             let bus = Bus::join(&args.bus, &format!("bench-pub-{index}"))?;
@@ -1239,15 +1233,9 @@ fn pong_loop(tx: &mut dyn Tx, rx: &mut dyn Rx, board: &Board) -> Result<(), Benc
     }
 }
 
-fn fanout_sub_loop(
-    rx: &mut dyn Rx,
-    board: &Board,
-    index: usize,
-    peers: u32,
-) -> Result<(), BenchError> {
+fn fanout_sub_loop(rx: &mut dyn Rx, board: &Board, index: usize) -> Result<(), BenchError> {
     let slot = board.slot(index);
     let mut got = Vec::new();
-    let _ = peers;
     loop {
         got.clear();
         rx.recv(PEER_PATIENCE, &mut got)?;
