@@ -155,9 +155,16 @@ impl SliceTopic for FanoutTopic {
     }
 }
 
-/// A publisher per peer to one subscriber (the robot reports' shape).
+/// A publisher per peer to one subscriber (the robot reports' shape). The queue holds every
+/// message one peer sends in a bench row, like the kernel's socket buffers do for the socket
+/// baselines (which block their senders instead): a subscriber that the scheduler starves for
+/// a while then shows up as latency, not as loss.
 #[derive(Debug)]
 pub struct FaninTopic;
+
+/// Messages one fan-in peer sends at most in one bench row.
+pub const FANIN_MAX_MESSAGES: usize = 256;
+
 impl MessageTopic for FaninTopic {
     const NAME: &'static str = "probe_fanin";
     type Msg = ProbeHeader;
@@ -165,7 +172,7 @@ impl MessageTopic for FaninTopic {
         TopicLimits {
             publishers: robots + SPARE_PORTS,
             subscribers: 2,
-            buffer: 16,
+            buffer: FANIN_MAX_MESSAGES,
             history: 0,
         }
     }

@@ -901,6 +901,12 @@ fn fanin(
             board::MAX_PEERS
         )));
     }
+    if messages as usize > bus::probe::FANIN_MAX_MESSAGES {
+        return Err(BenchError::Protocol(format!(
+            "at most {} fan-in messages per peer",
+            bus::probe::FANIN_MAX_MESSAGES
+        )));
+    }
     let run = RowRun::new(n)?;
     let mut children = Peers::new(launcher);
     let mut lat = Latencies::new();
