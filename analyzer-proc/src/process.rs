@@ -15,8 +15,8 @@ use bus::topics::{
     ReportTopic,
 };
 use bus::{
-    Bus, BusConfig, BusError, FRAME_STOP, PRESENCE_HELLO, Presence, ROLE_ANALYZER, Rejection,
-    RobotReport, SENDER_ANALYZER, WaitSet, Wake,
+    Bus, BusConfig, BusError, FRAME_STOP, PRESENCE_HELLO, Presence, REPORT_READY, ROLE_ANALYZER,
+    Rejection, RobotReport, SENDER_ANALYZER, WaitSet, Wake,
 };
 
 use crate::analyzer::{Analyzer, AnalyzerError};
@@ -156,7 +156,12 @@ pub fn run(args: &AnalyzerArgs) -> Result<(), ProcessError> {
             return Ok(());
         }
         let Some(tick) = tick else { continue };
-        reports.drain(|r| pending.push(r))?;
+        // READY only tells the orchestrator a robot's controller is built.
+        reports.drain(|r| {
+            if r.kind != REPORT_READY {
+                pending.push(r)
+            }
+        })?;
         pending.sort_by_key(|r| (r.tick, r.meta.sender, r.meta.seq));
         let ready = pending.iter().take_while(|r| r.tick < tick).count();
         for r in pending.drain(..ready) {

@@ -269,6 +269,8 @@ pub const REPORT_HELLO: u32 = 1;
 pub const REPORT_TICK: u32 = 2;
 /// [`RobotReport::kind`]: the robot leaves (stop frame or termination signal).
 pub const REPORT_BYE: u32 = 3;
+/// [`RobotReport::kind`]: the robot has the map and its controller is built; it can take frames.
+pub const REPORT_READY: u32 = 4;
 
 /// One robot's answer to a frame: its command, what it saw, and its own health.
 #[repr(C)]
@@ -773,7 +775,7 @@ impl Validate for RobotReport {
     fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
         self.meta.validate(limits)?;
         check_index("report.sender", self.meta.sender, limits.robots as usize)?;
-        if !(REPORT_HELLO..=REPORT_BYE).contains(&self.kind) {
+        if !(REPORT_HELLO..=REPORT_READY).contains(&self.kind) {
             return Err(Rejection::OutOfRange {
                 field: "report.kind",
             });

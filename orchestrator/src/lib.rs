@@ -2,6 +2,7 @@
 //! swarm run. The binary (`main.rs`) is a thin command line over [`run::run`].
 
 pub mod bench_bus;
+pub mod compare;
 pub mod render;
 pub mod report;
 pub mod run;

@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
+use orchestrator::compare::{CompareConfig, Contender};
 use orchestrator::run::{ClockMode, PlannerChoice, RunConfig};
 use orchestrator::scenario::Scenario;
 
@@ -23,6 +24,8 @@ struct Cli {
 enum Command {
     /// Run a swarm: every robot its own process, the world simulated here.
     Run(RunArgs),
+    /// Run fips, fips-nomem, greedy, nearest and no robots on the same seeds; print the table.
+    Compare(CompareArgs),
     /// One robot process (started by `run`; not meant to be called by hand).
     #[command(hide = true)]
     Robot(robot_proc::process::RobotArgs),
@@ -39,8 +42,9 @@ enum Command {
     BenchPeer(orchestrator::bench_bus::PeerArgs),
 }
 
+/// Which scenario, with overrides.
 #[derive(clap::Args)]
-struct RunArgs {
+struct ScenarioArgs {
     /// Scenario file (TOML); default: the paper's experiment, embedded.
     #[arg(long)]
     scenario: Option<PathBuf>,
@@ -53,6 +57,59 @@ struct RunArgs {
     /// Seed (overrides the scenario).
     #[arg(long)]
     seed: Option<u64>,
+}
+
+impl ScenarioArgs {
+    fn load(&self) -> anyhow::Result<Scenario> {
+        let scenario = match &self.scenario {
+            Some(path) => Scenario::from_path(path)?,
+            None => Scenario::paper()?,
+        };
+        let scenario = scenario.with_overrides(self.robots, self.ticks, self.seed)?;
+        scenario.validate_capacity(&orchestrator::run::bus_capacity())?;
+        Ok(scenario)
+    }
+}
+
+/// How processes are run and waited for.
+#[derive(clap::Args)]
+struct ProcessArgs {
+    /// Lockstep: a process that has not answered a tick within this bound is counted as missed.
+    #[arg(long, default_value_t = 1000)]
+    tick_timeout_ms: u64,
+    /// How long the processes may take to start and connect.
+    #[arg(long, default_value_t = 60)]
+    startup_timeout_s: u64,
+    /// PSO iterations per planning epoch (the planner stops on iterations, not on time, so
+    /// that a run is deterministic).
+    #[arg(long, default_value_t = 12)]
+    planner_iterations: u64,
+}
+
+impl ProcessArgs {
+    fn config(&self, scenario: Scenario, out_dir: PathBuf) -> anyhow::Result<RunConfig> {
+        if self.tick_timeout_ms == 0 {
+            bail!("--tick-timeout-ms must be at least 1");
+        }
+        Ok(RunConfig {
+            scenario,
+            out_dir,
+            clock: ClockMode::Lockstep,
+            planner: PlannerChoice::Fips,
+            planner_iterations: self.planner_iterations.max(1),
+            tick_timeout: Duration::from_millis(self.tick_timeout_ms),
+            startup_timeout: Duration::from_secs(self.startup_timeout_s),
+            exe: std::env::current_exe()
+                .context("cannot find the orchestrator's own executable")?,
+            progress: false,
+        })
+    }
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     /// Output directory [default: runs/<scenario name>].
     #[arg(long)]
     out: Option<PathBuf>,
@@ -63,15 +120,25 @@ struct RunArgs {
     /// fips-nomem, greedy) or nobody (nearest: each robot takes the nearest fire it saw).
     #[arg(long, value_enum, default_value = "fips")]
     planner: PlannerChoice,
-    /// Lockstep: a robot that has not answered a tick within this bound is counted as missed.
-    #[arg(long, default_value_t = 1000)]
-    tick_timeout_ms: u64,
-    /// How long the robots may take to start and connect.
-    #[arg(long, default_value_t = 60)]
-    startup_timeout_s: u64,
+    #[command(flatten)]
+    process: ProcessArgs,
     /// Never draw a progress bar.
     #[arg(long)]
     quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct CompareArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Seeds per policy: the scenario's seed and the ones after it.
+    #[arg(long, default_value_t = 5)]
+    seeds: u32,
+    /// Output directory [default: runs/<scenario name>-compare].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[command(flatten)]
+    process: ProcessArgs,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -80,6 +147,10 @@ fn main() -> anyhow::Result<()> {
         Command::Run(args) => {
             bus::logging::init("info");
             run(args)
+        }
+        Command::Compare(args) => {
+            bus::logging::init("warn");
+            compare(args)
         }
         Command::BenchBus(args) => {
             bus::logging::init("warn");
@@ -107,27 +178,15 @@ fn main() -> anyhow::Result<()> {
 }
 
 fn run(args: RunArgs) -> anyhow::Result<()> {
-    let scenario = match &args.scenario {
-        Some(path) => Scenario::from_path(path)?,
-        None => Scenario::paper()?,
-    };
-    let scenario = scenario.with_overrides(args.robots, args.ticks, args.seed)?;
-    scenario.validate_capacity(&orchestrator::run::bus_capacity())?;
+    let scenario = args.scenario.load()?;
     let out_dir = args
         .out
         .unwrap_or_else(|| PathBuf::from("runs").join(scenario.name()));
-    if args.tick_timeout_ms == 0 {
-        bail!("--tick-timeout-ms must be at least 1");
-    }
     let config = RunConfig {
-        scenario,
-        out_dir: out_dir.clone(),
         clock: args.clock,
         planner: args.planner,
-        tick_timeout: Duration::from_millis(args.tick_timeout_ms),
-        startup_timeout: Duration::from_secs(args.startup_timeout_s),
-        exe: std::env::current_exe().context("cannot find the orchestrator's own executable")?,
         progress: !args.quiet,
+        ..args.process.config(scenario, out_dir.clone())?
     };
     let report = orchestrator::run::run(&config).context("swarm run failed")?;
     println!(
@@ -162,5 +221,35 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
     if report.interrupted {
         bail!("interrupted at tick {}", report.ticks);
     }
+    Ok(())
+}
+
+fn compare(args: CompareArgs) -> anyhow::Result<()> {
+    let scenario = args.scenario.load()?;
+    if args.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let out_dir = args
+        .out
+        .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-compare", scenario.name())));
+    let config = CompareConfig {
+        base: args.process.config(scenario.clone(), out_dir.clone())?,
+        scenario,
+        seeds: args.seeds,
+        contenders: Contender::all(),
+        out_dir: out_dir.clone(),
+    };
+    let comparison = orchestrator::compare::compare(&config, |policy, seed, report| {
+        eprintln!(
+            "{policy:>10} seed {seed}: prevented {:.3}, fires removed {}/{}, {:.1} s",
+            report.prevented_fraction,
+            report.fires_removed,
+            report.threats.len(),
+            report.wall_s
+        );
+    })
+    .context("comparison failed")?;
+    print!("{}", orchestrator::compare::table(&comparison));
+    println!("results in {}", out_dir.display());
     Ok(())
 }

@@ -30,7 +30,7 @@ use bus::topics::{
 };
 use bus::{
     AnalyzerStatus, Bus, BusConfig, BusError, FRAME_STOP, NONE, PRESENCE_HELLO, REPORT_BYE,
-    REPORT_HELLO, REPORT_TICK, ROLE_ANALYZER, ROLE_PLANNER, RobotReport, RobotSense,
+    REPORT_HELLO, REPORT_READY, REPORT_TICK, ROLE_ANALYZER, ROLE_PLANNER, RobotReport, RobotSense,
     SENDER_ORCHESTRATOR, WaitSet, Wake,
 };
 
@@ -112,6 +112,9 @@ pub struct RunConfig {
     pub clock: ClockMode,
     /// Who allocates robots to fires.
     pub planner: PlannerChoice,
+    /// PSO iterations per planning epoch (the planner stops on iterations, not on time, so that
+    /// lockstep runs are deterministic).
+    pub planner_iterations: u64,
     /// Lockstep: how long to wait for a process's answer before counting it missed.
     pub tick_timeout: Duration,
     /// How long the processes may take to start and connect.
@@ -328,6 +331,57 @@ pub fn analyzer_config_for(
     Ok(config)
 }
 
+/// Waits until every robot has sent a report of `kind` and `others` (asked after every
+/// wake-up) says the other processes are there too. Fails when `deadline` passes, on a
+/// termination signal, or when a child ends during start-up.
+fn await_robots(
+    waiter: &bus::Waiter<'_, '_>,
+    reports: &bus::Subscriber<ReportTopic>,
+    swarm: &mut Swarm,
+    seen: &mut [bool],
+    kind: u32,
+    timeout: Duration,
+    mut others: impl FnMut() -> Result<Option<&'static str>, RunError>,
+) -> Result<(), RunError> {
+    let deadline = Instant::now() + timeout;
+    let mut waiting = seen.iter().filter(|s| !**s).count();
+    let mut others_missing = others()?;
+    loop {
+        reports.drain(|r| {
+            if r.kind == kind && !std::mem::replace(&mut seen[r.meta.sender as usize], true) {
+                waiting -= 1;
+            }
+        })?;
+        if let Some((role, pid, status)) = swarm.reap().first() {
+            return Err(RunError::Startup {
+                missing: waiting + usize::from(others_missing.is_some()),
+                timeout,
+                detail: format!(": {role} (pid {pid}) ended with {}", describe_exit(*status)),
+            });
+        }
+        if waiting == 0 && others_missing.is_none() {
+            return Ok(());
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() || waiter.wait(left.min(Duration::from_millis(200)))? == Wake::Terminate {
+            let mut names: Vec<String> = seen
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| !**s)
+                .take(5)
+                .map(|(i, _)| format!("robot:{i}"))
+                .collect();
+            names.extend(others_missing.map(String::from));
+            return Err(RunError::Startup {
+                missing: waiting + usize::from(others_missing.is_some()),
+                timeout,
+                detail: format!(" ({} …)", names.join(", ")),
+            });
+        }
+        others_missing = others()?;
+    }
+}
+
 /// Which processes the lockstep waits for, and which have left.
 #[derive(Debug)]
 struct Members {
@@ -389,6 +443,15 @@ fn drive(
             policy.into(),
             "--seed".into(),
             scenario.seed().to_string().into(),
+            "--iterations".into(),
+            config.planner_iterations.to_string().into(),
+            "--stall-iterations".into(),
+            config
+                .planner_iterations
+                .div_ceil(2)
+                .max(1)
+                .to_string()
+                .into(),
         ];
         swarm.spawn(Role::Planner, &program, "planner", &args)?;
     }
@@ -397,69 +460,55 @@ fn drive(
     } else {
         "nearest"
     };
-    for id in 0..robots {
+    for robot in world.robots() {
         let args: Vec<OsString> = vec![
             "--id".into(),
-            id.to_string().into(),
+            robot.id.to_string().into(),
+            "--kind".into(),
+            robot.robot_type.to_string().into(),
             "--policy".into(),
             robot_policy.into(),
         ];
-        swarm.spawn(Role::Robot(id), &program, "robot", &args)?;
+        swarm.spawn(Role::Robot(robot.id), &program, "robot", &args)?;
     }
 
-    // Handshake: every process says hello once its ports are up; then the map goes out,
-    // before frame 0, so every process has it when the first frame arrives.
+    // Handshake: every process says hello once its ports are up; then the map goes out and
+    // every robot builds its controller (occupancy grid) and says it is ready. Only then
+    // frame 0: no process misses it, and the clock never waits for a grid being built.
     let mut hello = vec![false; n];
-    let mut waiting = n;
     let mut analyzer_up = false;
     let mut planner_up = !config.planner.has_planner();
-    let deadline = Instant::now() + config.startup_timeout;
-    while waiting > 0 || !analyzer_up || !planner_up {
-        let left = deadline.saturating_duration_since(Instant::now());
-        if left.is_zero() || waiter.wait(left.min(Duration::from_millis(200)))? == Wake::Terminate {
-            break;
-        }
-        reports.drain(|r| {
-            if r.kind == REPORT_HELLO
-                && !std::mem::replace(&mut hello[r.meta.sender as usize], true)
-            {
-                waiting -= 1;
-            }
-        })?;
-        presence.drain(|p| match (p.role, p.state) {
-            (ROLE_ANALYZER, PRESENCE_HELLO) => analyzer_up = true,
-            (ROLE_PLANNER, PRESENCE_HELLO) => planner_up = true,
-            _ => {}
-        })?;
-        if let Some((role, pid, status)) = swarm.reap().first() {
-            return Err(RunError::Startup {
-                missing: waiting + usize::from(!analyzer_up) + usize::from(!planner_up),
-                timeout: config.startup_timeout,
-                detail: format!(": {role} (pid {pid}) ended with {}", describe_exit(*status)),
-            });
-        }
-    }
-    if waiting > 0 || !analyzer_up || !planner_up {
-        let mut missing: Vec<String> = hello
-            .iter()
-            .enumerate()
-            .filter(|(_, h)| !**h)
-            .take(5)
-            .map(|(i, _)| format!("robot:{i}"))
-            .collect();
-        if !analyzer_up {
-            missing.push("analyzer".into());
-        }
-        if !planner_up {
-            missing.push("planner".into());
-        }
-        return Err(RunError::Startup {
-            missing: waiting + usize::from(!analyzer_up) + usize::from(!planner_up),
-            timeout: config.startup_timeout,
-            detail: format!(" ({} …)", missing.join(", ")),
-        });
-    }
+    await_robots(
+        &waiter,
+        &reports,
+        swarm,
+        &mut hello,
+        REPORT_HELLO,
+        config.startup_timeout,
+        || {
+            presence.drain(|p| match (p.role, p.state) {
+                (ROLE_ANALYZER, PRESENCE_HELLO) => analyzer_up = true,
+                (ROLE_PLANNER, PRESENCE_HELLO) => planner_up = true,
+                _ => {}
+            })?;
+            Ok(match (analyzer_up, planner_up) {
+                (false, _) => Some("analyzer"),
+                (_, false) => Some("planner"),
+                _ => None,
+            })
+        },
+    )?;
     map_out.send(wire::world_map(scenario))?;
+    let mut ready = vec![false; n];
+    await_robots(
+        &waiter,
+        &reports,
+        swarm,
+        &mut ready,
+        REPORT_READY,
+        config.startup_timeout,
+        || Ok(None),
+    )?;
 
     let types: Vec<usize> = world.robots().iter().map(|r| r.robot_type).collect();
     let mut entries = vec![RobotSense::default(); n];

@@ -496,7 +496,8 @@ mod tests {
         let mut planner = Planner::new(&args, None).unwrap();
         let a = planner.answer(&h, &p, 5).unwrap();
         assert_eq!(a.orders, vec![None, None, None, Some(0), None]);
-        assert!((a.objective - 0.9).abs() < 1e-12);
+        // The bus carries effects as f32.
+        assert!((a.objective - 0.9f32 as f64).abs() < 1e-12);
         assert_eq!(planner.last_epoch(), 1);
     }
 }

@@ -5,7 +5,8 @@ use std::time::Duration;
 use bus::topics::{AssignmentTopic, FrameTopic, MapTopic, ReportTopic};
 use bus::{
     BODY_ACTIVE, Bus, BusConfig, BusError, FRAME_STOP, GoalSpec, MAX_SEEN_FIRES, NONE, REPORT_BYE,
-    REPORT_HELLO, REPORT_TICK, Rejection, RobotReport, RobotSense, WaitSet, Wake, WorldMap,
+    REPORT_HELLO, REPORT_READY, REPORT_TICK, Rejection, RobotReport, RobotSense, WaitSet, Wake,
+    WorldMap,
 };
 
 use crate::controller::{
@@ -30,6 +31,9 @@ pub struct RobotArgs {
     /// This robot's id (its index in the run's frames).
     #[arg(long)]
     pub id: u32,
+    /// This robot's type (index into the map's robot kinds): what hardware it runs on.
+    #[arg(long)]
+    pub kind: u32,
     /// Policy.
     #[arg(long, value_enum, default_value = "nearest")]
     pub policy: Policy,
@@ -99,7 +103,7 @@ pub fn run(args: &RobotArgs) -> Result<(), RobotError> {
     let assignments = bus.slice_subscriber::<AssignmentTopic>()?;
     let mut out = bus.publisher::<ReportTopic>(args.id)?;
     let set = WaitSet::new()?;
-    let waiter = set.attach(&[&frames])?;
+    let waiter = set.attach(&[&frames, &map_in])?;
     out.send(RobotReport {
         kind: REPORT_HELLO,
         ..Default::default()
@@ -120,8 +124,19 @@ pub fn run(args: &RobotArgs) -> Result<(), RobotError> {
             }
             Wake::Ready { .. } => {}
         }
-        if let Some(map) = map_in.latest()? {
+        if let Some(map) = map_in.latest()?
+            && robot.controller.is_none()
+        {
+            // Built before the first frame, so the clock never waits for a grid.
+            let kind = map
+                .kinds()
+                .get(args.kind as usize)
+                .copied()
+                .unwrap_or_default();
+            robot.controller = Some(robot.build(&map, kind)?);
             robot.map = Some(map);
+            let ready = robot.report(REPORT_READY, 0, &idle());
+            out.send(ready)?;
         }
         // An assignment built at tick t applies from frame t + 1 on: the orchestrator waits for
         // it before that frame. A robot scheduled late for frame t may already hold it; it
@@ -186,6 +201,7 @@ pub fn run(args: &RobotArgs) -> Result<(), RobotError> {
 /// The robot's state between frames.
 struct Robot {
     id: u32,
+    kind: u32,
     policy: Policy,
     map: Option<WorldMap>,
     controller: Option<Controller>,
@@ -220,6 +236,7 @@ impl Robot {
     fn new(args: &RobotArgs) -> Self {
         Self {
             id: args.id,
+            kind: args.kind,
             policy: args.policy,
             map: None,
             controller: None,
@@ -306,16 +323,6 @@ impl Robot {
             self.pending = None;
             self.take_order(p.epoch, p.goal);
         }
-        if self.controller.is_none()
-            && let Some(map) = self.map
-        {
-            let kind = map
-                .kinds()
-                .get(sense.kind as usize)
-                .copied()
-                .unwrap_or_default();
-            self.controller = Some(self.build(&map, kind)?);
-        }
         if tick.is_multiple_of(self.resources_every)
             && let Some(r) = self.probe.as_mut().and_then(|p| p.sample().ok())
         {
@@ -323,7 +330,18 @@ impl Robot {
             self.rss_kib = r.rss_bytes / 1024;
         }
         let order = self.order();
+        if sense.kind != self.kind {
+            // The world and this process disagree on the robot's hardware: do not act on it.
+            self.bad_input += 1;
+            tracing::warn!(
+                robot = self.id,
+                frame_kind = sense.kind,
+                own_kind = self.kind,
+                "frame names another robot type"
+            );
+        }
         let command = match (&mut self.controller, sense.status) {
+            (Some(_), _) if sense.kind != self.kind => idle(),
             (Some(controller), BODY_ACTIVE) => {
                 let sensing = Sensing {
                     tick,
