@@ -214,6 +214,8 @@ const STARTUP: Duration = Duration::from_secs(30);
 
 struct Plan {
     pingpong: Vec<(usize, u64)>,
+    /// Turns the ping-pong transports take (each runs `samples / chunks` per turn).
+    chunks: u64,
     fanout_rounds: u64,
     fanin_messages: u64,
 }
@@ -223,18 +225,21 @@ impl Plan {
         if args.smoke {
             Plan {
                 pingpong: vec![(1, 20), (512, 20), (8192, 5), (131_072, 3)],
+                chunks: 1,
                 fanout_rounds: 5,
                 fanin_messages: 5,
             }
         } else if args.quick {
             Plan {
                 pingpong: vec![(1, 3000), (512, 2000), (8192, 500), (131_072, 100)],
+                chunks: 2,
                 fanout_rounds: 150,
                 fanin_messages: 20,
             }
         } else {
             Plan {
                 pingpong: vec![(1, 20_000), (512, 20_000), (8192, 5000), (131_072, 1000)],
+                chunks: 5,
                 fanout_rounds: 2000,
                 fanin_messages: 200,
             }
@@ -382,24 +387,53 @@ pub fn run_with(args: &BenchArgs, launcher: &Launcher) -> Result<Vec<Row>, Bench
         }
     };
     if wants(TestKind::Pingpong) {
+        let modes: Vec<(Transport, WakeKind)> = [
+            (Transport::Bus, WakeKind::Blocking),
+            (Transport::Iceoryx2, WakeKind::Blocking),
+            (Transport::Uds, WakeKind::Blocking),
+            (Transport::Tcp, WakeKind::Blocking),
+            (Transport::Bus, WakeKind::Hybrid),
+            (Transport::Bus, WakeKind::Spin),
+            (Transport::Iceoryx2, WakeKind::Spin),
+            (Transport::Uds, WakeKind::Spin),
+            (Transport::Tcp, WakeKind::Spin),
+        ]
+        .into_iter()
+        .filter(|&(t, w)| picked(t, w))
+        .collect();
         for &(words, samples) in &plan.pingpong {
-            for (transport, wake) in [
-                (Transport::Bus, WakeKind::Blocking),
-                (Transport::Iceoryx2, WakeKind::Blocking),
-                (Transport::Uds, WakeKind::Blocking),
-                (Transport::Tcp, WakeKind::Blocking),
-                (Transport::Bus, WakeKind::Hybrid),
-                (Transport::Bus, WakeKind::Spin),
-                (Transport::Iceoryx2, WakeKind::Spin),
-                (Transport::Uds, WakeKind::Spin),
-                (Transport::Tcp, WakeKind::Spin),
-            ] {
-                if !picked(transport, wake) {
-                    continue;
+            // The transports take turns in chunks, so that a change in the machine's load
+            // during the run falls on all of them alike.
+            let chunk = samples.div_ceil(plan.chunks).max(1);
+            let mut acc: Vec<Result<(Latencies, u64, usize), BenchError>> =
+                modes.iter().map(|_| Ok((Latencies::new(), 0, 0))).collect();
+            for _ in 0..plan.chunks {
+                for (k, &(transport, wake)) in modes.iter().enumerate() {
+                    let Some(Ok((lat, lost, left))) = acc.get_mut(k) else {
+                        continue;
+                    };
+                    match pingpong(launcher, transport, wake, words, chunk) {
+                        Ok((l, lo, le)) => {
+                            if let Err(e) = lat.0.add(&l.0) {
+                                acc[k] = Err(BenchError::Protocol(e.to_string()));
+                                continue;
+                            }
+                            *lost += lo;
+                            *left += le;
+                        }
+                        Err(e) => acc[k] = Err(e),
+                    }
                 }
+            }
+            for (&(transport, wake), result) in modes.iter().zip(acc) {
                 record(
                     "pingpong".into(),
-                    pingpong(launcher, transport, wake, words, samples),
+                    result.map(|(lat, lost, left)| {
+                        (
+                            lat.row(TestKind::Pingpong, transport, wake, words * 8, 1, lost),
+                            left,
+                        )
+                    }),
                 );
             }
         }
@@ -587,7 +621,7 @@ fn pingpong(
     wake: WakeKind,
     words: usize,
     samples: u64,
-) -> Result<(Row, usize), BenchError> {
+) -> Result<(Latencies, u64, usize), BenchError> {
     let run = RowRun::new(2)?;
     let mut children = Peers::new(launcher);
     let spin = wake == WakeKind::Spin;
@@ -694,17 +728,7 @@ fn pingpong(
     };
     let peer_lost = children.finish(&run)?;
     let left = finish_row(run)?;
-    Ok((
-        lat.row(
-            TestKind::Pingpong,
-            transport,
-            wake,
-            words * 8,
-            1,
-            lost + peer_lost,
-        ),
-        left,
-    ))
+    Ok((lat, lost + peer_lost, left))
 }
 
 fn ping_loop(
