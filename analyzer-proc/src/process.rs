@@ -15,8 +15,8 @@ use bus::topics::{
     ReportTopic,
 };
 use bus::{
-    Bus, BusConfig, BusError, FRAME_STOP, PRESENCE_HELLO, Presence, REPORT_READY, ROLE_ANALYZER,
-    Rejection, RobotReport, SENDER_ANALYZER, WaitSet, Wake,
+    BODY_LOST, Bus, BusConfig, BusError, Ending, FRAME_STOP, PRESENCE_HELLO, Presence,
+    REPORT_READY, ROLE_ANALYZER, Rejection, RobotReport, SENDER_ANALYZER, WaitSet, Wake,
 };
 
 use crate::analyzer::{Analyzer, AnalyzerError};
@@ -87,7 +87,7 @@ fn read_config(path: &std::path::Path) -> Result<AnalyzerConfig, ProcessError> {
 }
 
 /// Runs the Analyzer until the stop frame, a termination signal, or the orchestrator's death.
-pub fn run(args: &AnalyzerArgs) -> Result<(), ProcessError> {
+pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
     let parent = std::os::unix::process::parent_id();
     let config = read_config(&args.config)?;
     let bus = Bus::join(&args.bus, "analyzer")?;
@@ -113,9 +113,10 @@ pub fn run(args: &AnalyzerArgs) -> Result<(), ProcessError> {
     // is processed; they wait here for the next frame, and each tick's reports are taken in
     // robot order, so the Analyzer's state never depends on arrival order.
     let mut pending: Vec<RobotReport> = Vec::new();
+    let mut lost_seen = 0u32;
     loop {
         match waiter.wait(silence)? {
-            Wake::Terminate => return Ok(()),
+            Wake::Terminate => return Ok(Ending::Terminated),
             Wake::Timeout => {
                 if std::os::unix::process::parent_id() != parent {
                     return Err(ProcessError::Orphaned);
@@ -130,8 +131,13 @@ pub fn run(args: &AnalyzerArgs) -> Result<(), ProcessError> {
             analyzer = Some(start(&config, &map, args.snapshot_file.as_deref())?);
         }
         let Some(a) = analyzer.as_mut() else {
-            // Frames before the map cannot happen (the map goes out before frame 0); drop them.
-            frames.drain(|_| {})?;
+            // Before the map (a restarted Analyzer waits for it to be sent again) frames
+            // cannot be used; only the stop flag matters.
+            let mut stop = false;
+            frames.drain(|view| stop |= view.header().flags & FRAME_STOP != 0)?;
+            if stop {
+                return Ok(Ending::Stopped);
+            }
             continue;
         };
         assignments.drain(|view| {
@@ -146,14 +152,25 @@ pub fn run(args: &AnalyzerArgs) -> Result<(), ProcessError> {
         let mut tick = None;
         let mut stop = false;
         frames.drain(|view| {
-            if view.header().flags & FRAME_STOP != 0 {
+            let h = view.header();
+            if h.flags & FRAME_STOP != 0 {
                 stop = true;
-            } else {
-                tick = Some(view.header().tick);
+                return;
+            }
+            tick = Some(h.tick);
+            // A robot whose process died leaves the RobotList now, not after missed reports,
+            // so its goal goes back to the planner at once.
+            if h.lost != lost_seen {
+                lost_seen = h.lost;
+                for id in 0..view.len() {
+                    if view.entry(id).is_ok_and(|e| e.status == BODY_LOST) {
+                        a.robot_lost(id as u32);
+                    }
+                }
             }
         })?;
         if stop {
-            return Ok(());
+            return Ok(Ending::Stopped);
         }
         let Some(tick) = tick else { continue };
         // READY only tells the orchestrator a robot's controller is built.

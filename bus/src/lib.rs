@@ -25,6 +25,26 @@ pub use topics::{MessageTopic, SliceTopic};
 pub use validate::{ReceiveStats, Rejection, Validate};
 pub use waiter::{WaitSet, Waiter, Wake, WakeMode, WakeSource, Wakeup};
 
+/// How a process of a run ended, when it ended without an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ending {
+    /// The run told it to stop (the stop frame).
+    Stopped,
+    /// A termination signal (SIGTERM, SIGINT) made it leave, cleanly, before the run ended.
+    Terminated,
+}
+
+impl Ending {
+    /// The exit status a process reports: 0 when stopped, 128 + SIGTERM when terminated, so a
+    /// supervisor tells a clean stop from an early exit.
+    pub fn exit_code(self) -> u8 {
+        match self {
+            Ending::Stopped => 0,
+            Ending::Terminated => 128 + 15,
+        }
+    }
+}
+
 /// Everything that can go wrong on the bus. iceoryx2's own errors are kept as text: their types
 /// differ per call and none of them is actionable beyond "which call failed, and why".
 #[derive(Debug, thiserror::Error)]

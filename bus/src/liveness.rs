@@ -58,8 +58,8 @@ pub fn census(bus: &Bus) -> Result<NodeCensus, BusError> {
     Ok(census)
 }
 
-/// Removes the resources of every dead node of the run and returns who they were. Listeners on
-/// their services then get [`crate::topics::EVENT_PEER_DIED`].
+/// Removes the resources of every dead node of the run and returns who they were. Waiters of
+/// the run then wake with `peer_died` set.
 pub fn sweep_dead_nodes(bus: &Bus) -> Result<Vec<NodeInfo>, BusError> {
     let mut dead = Vec::new();
     Node::<ipc::Service>::list(bus.iceoryx(), |state| {
@@ -73,6 +73,10 @@ pub fn sweep_dead_nodes(bus: &Bus) -> Result<Vec<NodeInfo>, BusError> {
         CallbackProgression::Continue
     })
     .map_err(|e| io_err("list nodes", e))?;
+    if !dead.is_empty() {
+        // Sleepers on the run's doorbells learn of it now, not at their next timeout.
+        crate::bell::announce_peer_death(bus.config())?;
+    }
     Ok(dead)
 }
 
@@ -146,4 +150,90 @@ pub fn purge(config: &BusConfig) -> Result<Leftovers, BusError> {
         }
     }
     Ok(found)
+}
+
+/// What [`purge_stale_runs`] removed.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct StaleRuns {
+    /// `/dev/shm` files removed.
+    pub shm_files: usize,
+    /// Run root directories removed.
+    pub roots: usize,
+}
+
+/// The orchestrator pid a run's name starts with (`sw<pid>_…` in `/dev/shm`,
+/// `swarm-bus-<pid>_…` for roots), as made by [`BusConfig::unique`].
+fn run_owner(name: &str, prefix: &str) -> Option<i32> {
+    let rest = name.strip_prefix(prefix)?;
+    let digits: &str = &rest[..rest.find('_')?];
+    digits.parse().ok()
+}
+
+fn pid_alive(pid: i32) -> bool {
+    // SAFETY: signal 0 only asks whether the process exists.
+    let rc = unsafe { libc::kill(pid, 0) };
+    rc == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
+}
+
+/// Removes what runs of dead orchestrators left behind: their `/dev/shm` files and their root
+/// directories under `base`. An orchestrator killed with SIGKILL cannot clean up after itself;
+/// the next one does. A run whose orchestrator pid is alive (or reused) is left alone.
+pub fn purge_stale_runs(base: &Path) -> Result<StaleRuns, BusError> {
+    let me = std::process::id() as i32;
+    let stale = |pid: i32| pid != me && !pid_alive(pid);
+    let mut removed = StaleRuns::default();
+    let entries = std::fs::read_dir(SHM_DIR).map_err(|source| BusError::Cleanup {
+        path: SHM_DIR.into(),
+        source,
+    })?;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if run_owner(&name, "sw").is_some_and(stale) && std::fs::remove_file(entry.path()).is_ok() {
+            removed.shm_files += 1;
+        }
+    }
+    if let Ok(entries) = std::fs::read_dir(base) {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if run_owner(&name, "swarm-bus-").is_some_and(stale)
+                && std::fs::remove_dir_all(entry.path()).is_ok()
+            {
+                removed.roots += 1;
+            }
+        }
+    }
+    Ok(removed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_names_give_their_owner() {
+        assert_eq!(run_owner("sw1234_0_55_something", "sw"), Some(1234));
+        assert_eq!(run_owner("swarm-bus-77_1_9", "swarm-bus-"), Some(77));
+        assert_eq!(run_owner("sway_1", "sw"), None);
+        assert_eq!(run_owner("iox2_abc", "sw"), None);
+    }
+
+    #[test]
+    fn stale_runs_of_dead_owners_are_removed_and_live_ones_kept() {
+        let base = std::env::temp_dir().join(format!("stale-test-{}", std::process::id()));
+        std::fs::create_dir_all(&base).unwrap();
+        // A pid far above pid_max cannot be alive.
+        let dead = 2_000_000_000;
+        let me = std::process::id();
+        let dead_root = base.join(format!("swarm-bus-{dead}_0_1"));
+        let live_root = base.join(format!("swarm-bus-{me}_0_1"));
+        std::fs::create_dir_all(&dead_root).unwrap();
+        std::fs::create_dir_all(&live_root).unwrap();
+        let dead_shm = Path::new(SHM_DIR).join(format!("sw{dead}_0_1_test"));
+        std::fs::write(&dead_shm, b"x").unwrap();
+        let removed = purge_stale_runs(&base).unwrap();
+        assert!(removed.roots >= 1 && removed.shm_files >= 1, "{removed:?}");
+        assert!(!dead_root.exists() && !dead_shm.exists());
+        assert!(live_root.exists());
+        std::fs::remove_dir_all(&base).unwrap();
+    }
 }

@@ -205,6 +205,11 @@ pub struct FrameHeader {
     pub robots: u32,
     /// [`FRAME_STOP`] and friends.
     pub flags: u32,
+    /// Robots whose process was lost so far (their entries say [`BODY_LOST`]); a change tells
+    /// the Analyzer to look.
+    pub lost: u32,
+    /// Unused, keeps the layout 8-byte aligned.
+    pub reserved: u32,
 }
 
 /// [`FrameHeader::flags`]: the run is over, every process exits cleanly.
@@ -740,6 +745,7 @@ impl Validate for FrameHeader {
     fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
         self.meta.validate(limits)?;
         check_count("frame.robots", self.robots, limits.robots as usize + 1)?;
+        check_count("frame.lost", self.lost, limits.robots as usize + 1)?;
         if self.flags & !FRAME_STOP != 0 {
             return Err(Rejection::OutOfRange {
                 field: "frame.flags",

@@ -337,12 +337,17 @@ impl<'a, T: SliceTopic> SliceView<'a, T> {
             let why = Rejection::OutOfRange {
                 field: "entry index",
             };
-            self.stats.reject(why);
+            self.refuse(why);
             return Err(why);
         };
         e.validate(&self.limits)
-            .inspect_err(|why| self.stats.reject(*why))?;
+            .inspect_err(|why| self.refuse(*why))?;
         Ok(e)
+    }
+
+    fn refuse(&self, why: Rejection) {
+        tracing::debug!(topic = T::NAME, %why, "rejected entry");
+        self.stats.reject(why);
     }
 
     /// Every entry, validated; one bad entry rejects the whole sample (nothing half-applied).
@@ -350,7 +355,7 @@ impl<'a, T: SliceTopic> SliceView<'a, T> {
     pub fn entries(&self) -> Result<&'a [T::Entry], Rejection> {
         for e in self.entries {
             e.validate(&self.limits)
-                .inspect_err(|why| self.stats.reject(*why))?;
+                .inspect_err(|why| self.refuse(*why))?;
         }
         Ok(self.entries)
     }

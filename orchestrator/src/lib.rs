@@ -3,6 +3,8 @@
 
 pub mod bench_bus;
 pub mod compare;
+pub mod faults;
+pub mod lockstep;
 pub mod render;
 pub mod report;
 pub mod run;

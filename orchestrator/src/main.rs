@@ -2,11 +2,13 @@
 //! default scenario; the hidden `robot` subcommand is what every robot process runs.
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 use orchestrator::compare::{CompareConfig, Contender};
+use orchestrator::faults::{Fault, FaultPlan, Restart, RestartPolicy, Resume};
 use orchestrator::run::{ClockMode, PlannerChoice, RunConfig};
 use orchestrator::scenario::Scenario;
 
@@ -84,6 +86,15 @@ struct ProcessArgs {
     /// that a run is deterministic).
     #[arg(long, default_value_t = 12)]
     planner_iterations: u64,
+    /// When a dead Analyzer or planner is started again.
+    #[arg(long, value_enum, default_value = "on-failure")]
+    restart: RestartPolicy,
+    /// Restarts allowed per process over a run.
+    #[arg(long, default_value_t = 3)]
+    max_restarts: u32,
+    /// Wait before the first restart, milliseconds; doubled for each further one.
+    #[arg(long, default_value_t = 20)]
+    restart_backoff_ms: u64,
 }
 
 impl ProcessArgs {
@@ -97,6 +108,12 @@ impl ProcessArgs {
             clock: ClockMode::Lockstep,
             planner: PlannerChoice::Fips,
             planner_iterations: self.planner_iterations.max(1),
+            faults: FaultPlan::default(),
+            restart: Restart {
+                policy: self.restart,
+                max_restarts: self.max_restarts,
+                backoff: Duration::from_millis(self.restart_backoff_ms),
+            },
             tick_timeout: Duration::from_millis(self.tick_timeout_ms),
             startup_timeout: Duration::from_secs(self.startup_timeout_s),
             exe: std::env::current_exe()
@@ -122,6 +139,16 @@ struct RunArgs {
     planner: PlannerChoice,
     #[command(flatten)]
     process: ProcessArgs,
+    /// Inject a fault: TARGET@TICK[:SIGNAL], TARGET = robot:<id> | analyzer | planner |
+    /// orchestrator, SIGNAL = KILL (default) | TERM | STOP. Repeatable.
+    #[arg(long = "kill", value_name = "TARGET@TICK[:SIGNAL]")]
+    kills: Vec<Fault>,
+    /// Send SIGCONT to a stopped process: TARGET@TICK. Repeatable.
+    #[arg(long = "resume", value_name = "TARGET@TICK")]
+    resumes: Vec<Resume>,
+    /// SIGKILL this fraction of the robots at seeded random ticks.
+    #[arg(long, value_name = "FRACTION")]
+    chaos: Option<f64>,
     /// Never draw a progress bar.
     #[arg(long)]
     quiet: bool,
@@ -141,38 +168,46 @@ struct CompareArgs {
     process: ProcessArgs,
 }
 
-fn main() -> anyhow::Result<()> {
+/// A child process's ending as its exit status.
+fn child_exit(ending: anyhow::Result<bus::Ending>) -> anyhow::Result<ExitCode> {
+    Ok(ExitCode::from(ending?.exit_code()))
+}
+
+fn main() -> anyhow::Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => {
             bus::logging::init("info");
-            run(args)
+            run(args).map(|()| ExitCode::SUCCESS)
         }
         Command::Compare(args) => {
             bus::logging::init("warn");
-            compare(args)
+            compare(args).map(|()| ExitCode::SUCCESS)
         }
         Command::BenchBus(args) => {
             bus::logging::init("warn");
             orchestrator::bench_bus::run(&args).context("bench-bus failed")?;
-            Ok(())
+            Ok(ExitCode::SUCCESS)
         }
         Command::BenchPeer(args) => {
             bus::logging::init("warn");
             orchestrator::bench_bus::peer(&args)
                 .with_context(|| format!("bench peer {}", args.index))
+                .map(|()| ExitCode::SUCCESS)
         }
         Command::Robot(args) => {
             bus::logging::init("warn");
-            robot_proc::process::run(&args).with_context(|| format!("robot {}", args.id))
+            child_exit(
+                robot_proc::process::run(&args).with_context(|| format!("robot {}", args.id)),
+            )
         }
         Command::Analyzer(args) => {
             bus::logging::init("warn");
-            analyzer_proc::process::run(&args).context("analyzer")
+            child_exit(analyzer_proc::process::run(&args).context("analyzer"))
         }
         Command::Planner(args) => {
             bus::logging::init("warn");
-            planner_proc::process::run(&args).context("planner")
+            child_exit(planner_proc::process::run(&args).context("planner"))
         }
     }
 }
@@ -182,10 +217,32 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
     let out_dir = args
         .out
         .unwrap_or_else(|| PathBuf::from("runs").join(scenario.name()));
+    let mut faults = FaultPlan {
+        faults: args.kills,
+        resumes: args.resumes,
+    };
+    if let Some(fraction) = args.chaos {
+        if !(0.0..=1.0).contains(&fraction) {
+            bail!("--chaos must be a fraction in [0, 1], got {fraction}");
+        }
+        faults = faults.with_chaos(
+            fraction,
+            scenario.fleet().count,
+            scenario.ticks(),
+            scenario.seed(),
+        );
+    }
+    faults
+        .check(
+            scenario.fleet().count,
+            args.planner != PlannerChoice::Nearest,
+        )
+        .map_err(|e| anyhow::anyhow!("--kill/--resume: {e}"))?;
     let config = RunConfig {
         clock: args.clock,
         planner: args.planner,
         progress: !args.quiet,
+        faults,
         ..args.process.config(scenario, out_dir.clone())?
     };
     let report = orchestrator::run::run(&config).context("swarm run failed")?;
@@ -212,6 +269,24 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         report.bus.rejected,
         report.bus.dropped
     );
+    for f in &report.faults {
+        println!(
+            "fault {} {} at tick {} (pid {}): detected at {} ({}), recovered at {}",
+            f.signal,
+            f.target,
+            f.tick,
+            f.pid,
+            f.detected_tick.map_or("-".into(), |t| t.to_string()),
+            f.detect_ms.map_or("-".into(), |ms| format!("{ms:.1} ms")),
+            f.recovered_tick.map_or("-".into(), |t| t.to_string()),
+        );
+    }
+    if !report.faults.is_empty() {
+        println!(
+            "goals lost {}, restarts {}",
+            report.goals_lost, report.restarts
+        );
+    }
     println!(
         "leftovers: {} processes, {} shm files — results in {}",
         report.leftovers.processes,

@@ -209,12 +209,32 @@ pub struct Report {
     pub bus: BusHealth,
     /// Robot process resources.
     pub robot_resources: RobotResources,
+    /// Faults injected and what became of them.
+    pub faults: Vec<crate::faults::FaultRecord>,
+    /// Goals whose robot died and that were never reassigned while their fire burned (an epoch
+    /// after the death).
+    pub goals_lost: u32,
+    /// Analyzer and planner restarts.
+    pub restarts: u32,
+    /// Every child process of the run and how it ended (`exit 0` = left cleanly at the stop).
+    pub processes: Vec<ProcessLine>,
     /// Robots alive at the end.
     pub robots_alive: usize,
     /// True if the run was interrupted (SIGINT/SIGTERM) before its last tick.
     pub interrupted: bool,
     /// What was left behind.
     pub leftovers: LeftoverCount,
+}
+
+/// One child process of the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProcessLine {
+    /// `robot:<id>`, `analyzer` or `planner`.
+    pub role: String,
+    /// Its process id.
+    pub pid: u32,
+    /// How it ended: `exit <code>` or `signal <n>`.
+    pub exit: String,
 }
 
 /// One line of `timeline.csv`.

@@ -8,6 +8,7 @@ use std::ffi::OsString;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// What a child process is in the swarm.
@@ -19,6 +20,8 @@ pub enum Role {
     Analyzer,
     /// The planner.
     Planner,
+    /// The orchestrator itself (only as a fault-injection target).
+    Orchestrator,
 }
 
 impl std::fmt::Display for Role {
@@ -27,6 +30,7 @@ impl std::fmt::Display for Role {
             Role::Robot(id) => write!(f, "robot:{id}"),
             Role::Analyzer => f.write_str("analyzer"),
             Role::Planner => f.write_str("planner"),
+            Role::Orchestrator => f.write_str("orchestrator"),
         }
     }
 }
@@ -80,10 +84,39 @@ pub struct Swarm {
     members: Vec<Member>,
 }
 
+/// Set by the SIGCHLD handler: some child changed state since the last [`Swarm::reap`].
+static CHILD_EVENT: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_sigchld(_: libc::c_int) {
+    // Async-signal-safe: one atomic store.
+    CHILD_EVENT.store(true, Ordering::SeqCst);
+}
+
 impl Swarm {
-    /// An empty swarm.
+    /// An empty swarm. Installs a SIGCHLD handler (once per process) so that a child's death
+    /// is known without a `waitpid` per child per tick.
     pub fn new() -> Self {
+        static INSTALL: std::sync::Once = std::sync::Once::new();
+        INSTALL.call_once(|| {
+            // SAFETY: a zeroed sigaction with a handler that only stores an atomic; no
+            // SA_RESTART, so nothing the orchestrator does is restarted behind its back
+            // (its waits recheck their deadlines anyway).
+            unsafe {
+                let mut action: libc::sigaction = std::mem::zeroed();
+                action.sa_sigaction = on_sigchld as *const () as libc::sighandler_t;
+                action.sa_flags = libc::SA_NOCLDSTOP;
+                libc::sigemptyset(&mut action.sa_mask);
+                libc::sigaction(libc::SIGCHLD, &action, std::ptr::null_mut());
+            }
+        });
+        // Children of an earlier swarm in this process may have set it; reap looks anyway.
+        CHILD_EVENT.store(true, Ordering::SeqCst);
         Self::default()
+    }
+
+    /// True if a child may have exited since the last [`Swarm::reap`] (cheap: no syscall).
+    pub fn child_event(&self) -> bool {
+        CHILD_EVENT.load(Ordering::SeqCst)
     }
 
     /// Starts `program subcommand args… common_args…` as the process for `role`.
@@ -152,6 +185,8 @@ impl Swarm {
 
     /// Collects children that have exited since the last call (non-blocking `waitpid`).
     pub fn reap(&mut self) -> Vec<(Role, u32, ExitStatus)> {
+        // Cleared before looking: an exit after this point sets it again.
+        CHILD_EVENT.store(false, Ordering::SeqCst);
         let mut ended = Vec::new();
         for m in self.members.iter_mut().filter(|m| m.exit.is_none()) {
             if let Ok(Some(status)) = m.child.try_wait() {

@@ -7,9 +7,9 @@ use std::time::{Duration, Instant};
 
 use bus::topics::{AssignmentTopic, FrameTopic, PresenceTopic, ProblemTopic};
 use bus::{
-    AssignmentHeader, Bus, BusConfig, BusError, Candidate, FRAME_STOP, NONE, OBJECTIVE_ADDITIVE,
-    PRESENCE_HELLO, Presence, ProblemHeader, ROLE_PLANNER, Rejection, RobotOrder, SENDER_PLANNER,
-    UNLIMITED, WaitSet, Wake,
+    AssignmentHeader, Bus, BusConfig, BusError, Candidate, Ending, FRAME_STOP, NONE,
+    OBJECTIVE_ADDITIVE, PRESENCE_HELLO, Presence, ProblemHeader, ROLE_PLANNER, Rejection,
+    RobotOrder, SENDER_PLANNER, UNLIMITED, WaitSet, Wake,
 };
 
 use crate::memory::{EpochContext, EpochOutcome, Memory, MemoryConfig, MemoryError};
@@ -283,7 +283,7 @@ impl Planner {
 }
 
 /// Runs the planner until the stop frame, a termination signal, or the orchestrator's death.
-pub fn run(args: &PlannerArgs) -> Result<(), PlannerError> {
+pub fn run(args: &PlannerArgs) -> Result<Ending, PlannerError> {
     let parent = std::os::unix::process::parent_id();
     let memory = match &args.memory_file {
         Some(path) if path.exists() && args.policy == Policy::Fips => {
@@ -324,7 +324,7 @@ pub fn run(args: &PlannerArgs) -> Result<(), PlannerError> {
     let silence = Duration::from_secs_f64(args.orphan_check_s.max(0.05));
     loop {
         match waiter.wait(silence)? {
-            Wake::Terminate => return Ok(()),
+            Wake::Terminate => return Ok(Ending::Terminated),
             Wake::Timeout => {
                 if std::os::unix::process::parent_id() != parent {
                     return Err(PlannerError::Orphaned);
@@ -336,7 +336,7 @@ pub fn run(args: &PlannerArgs) -> Result<(), PlannerError> {
         let mut stop = false;
         frames.drain(|view| stop |= view.header().flags & FRAME_STOP != 0)?;
         if stop {
-            return Ok(());
+            return Ok(Ending::Stopped);
         }
         // Only the newest problem matters; older ones queued behind it are superseded.
         let mut newest: Option<Received> = None;

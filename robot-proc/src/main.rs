@@ -11,8 +11,10 @@ struct Cli {
     robot: robot_proc::process::RobotArgs,
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> anyhow::Result<std::process::ExitCode> {
     bus::logging::init("warn");
     let cli = Cli::parse();
-    robot_proc::process::run(&cli.robot).with_context(|| format!("robot {}", cli.robot.id))
+    let ending =
+        robot_proc::process::run(&cli.robot).with_context(|| format!("robot {}", cli.robot.id))?;
+    Ok(std::process::ExitCode::from(ending.exit_code()))
 }

@@ -4,9 +4,9 @@ use std::time::Duration;
 
 use bus::topics::{AssignmentTopic, FrameTopic, MapTopic, ReportTopic};
 use bus::{
-    BODY_ACTIVE, Bus, BusConfig, BusError, FRAME_STOP, GoalSpec, MAX_SEEN_FIRES, NONE, REPORT_BYE,
-    REPORT_HELLO, REPORT_READY, REPORT_TICK, Rejection, RobotReport, RobotSense, WaitSet, Wake,
-    WorldMap,
+    BODY_ACTIVE, Bus, BusConfig, BusError, Ending, FRAME_STOP, GoalSpec, MAX_SEEN_FIRES, NONE,
+    REPORT_BYE, REPORT_HELLO, REPORT_READY, REPORT_TICK, Rejection, RobotReport, RobotSense,
+    WaitSet, Wake, WorldMap,
 };
 
 use crate::controller::{
@@ -88,7 +88,7 @@ pub fn status_code(status: Status) -> u32 {
 }
 
 /// Runs one robot until the stop frame, a termination signal, or the orchestrator's death.
-pub fn run(args: &RobotArgs) -> Result<(), RobotError> {
+pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
     if args.id >= args.bus.robots {
         return Err(RobotError::Id {
             id: args.id,
@@ -110,10 +110,14 @@ pub fn run(args: &RobotArgs) -> Result<(), RobotError> {
     })?;
 
     let mut robot = Robot::new(args);
+    let mut ending = Ending::Stopped;
     let silence = Duration::from_secs_f64(args.orphan_check_s.max(0.05));
     loop {
         match waiter.wait(silence)? {
-            Wake::Terminate => break,
+            Wake::Terminate => {
+                ending = Ending::Terminated;
+                break;
+            }
             Wake::Timeout => {
                 // Silence is normal while the orchestrator waits for others; silence with the
                 // orchestrator gone is not.
@@ -195,7 +199,7 @@ pub fn run(args: &RobotArgs) -> Result<(), RobotError> {
     bye.dropped =
         frames.stats().dropped() + map_in.stats().dropped() + assignments.stats().dropped();
     out.send(bye)?;
-    Ok(())
+    Ok(ending)
 }
 
 /// The robot's state between frames.

@@ -1,0 +1,206 @@
+//! Fault injection on a real swarm: robots, the Analyzer and the planner killed or stopped;
+//! the run completes, no goal is lost, the survivors keep their processes, nothing is left.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use std::time::Duration;
+
+use common::{orchestrator, scenario};
+use serde_json::Value;
+
+const LIMIT: Duration = Duration::from_secs(240);
+
+fn run_with(faults: &[&str]) -> (common::Run, Value) {
+    let small = scenario("small.toml");
+    let mut args = vec![
+        "run",
+        "--scenario",
+        small.to_str().unwrap(),
+        "--robots",
+        "20",
+        "--ticks",
+        "200",
+        "--seed",
+        "7",
+        "--tick-timeout-ms",
+        "400",
+        "--quiet",
+    ];
+    args.extend_from_slice(faults);
+    let run = orchestrator(&args, LIMIT);
+    assert!(
+        run.status().success(),
+        "run failed: {}\n{}",
+        run.stdout(),
+        run.stderr()
+    );
+    let report = run.report();
+    assert_eq!(report["ticks"], 200, "the run did not complete");
+    assert_eq!(report["goals_lost"], 0, "{:#}", report["faults"]);
+    assert_eq!(report["leftovers"]["processes"], 0);
+    assert_eq!(report["leftovers"]["shm_files"], 0);
+    run.assert_nothing_left();
+    (run, report)
+}
+
+/// How each child ended, by role; a role run twice (a restart) appears twice.
+fn exits(report: &Value) -> Vec<(String, String)> {
+    report["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["role"].as_str().unwrap().to_string(),
+                p["exit"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+/// Every process except `killed` ran the whole run in one process and left cleanly at the
+/// stop (exit 0): the survivors kept their pids.
+fn survivors_left_cleanly(report: &Value, killed: &[&str]) {
+    for (role, exit) in exits(report) {
+        if !killed.contains(&role.as_str()) {
+            assert_eq!(exit, "exit 0", "{role}");
+        }
+    }
+    let robots: Vec<String> = exits(report)
+        .into_iter()
+        .map(|(r, _)| r)
+        .filter(|r| r.starts_with("robot:"))
+        .collect();
+    assert_eq!(robots.len(), 20, "a robot was started twice");
+}
+
+fn fault(report: &Value, target: &str) -> Value {
+    report["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["target"] == target)
+        .cloned()
+        .unwrap_or_else(|| panic!("no fault on {target}: {:#}", report["faults"]))
+}
+
+#[test]
+fn a_killed_robot_is_detected_and_its_work_reassigned() {
+    let (_run, report) = run_with(&["--kill", "robot:4@40"]);
+    let f = fault(&report, "robot:4");
+    assert_eq!(f["signal"], "KILL");
+    assert!(f["detected_tick"].as_u64().unwrap() >= 40);
+    assert!(
+        f["recovered_tick"].as_u64().is_some(),
+        "no assignment after the loss: {f:#}"
+    );
+    assert!(exits(&report).contains(&("robot:4".into(), "signal 9".into())));
+    survivors_left_cleanly(&report, &["robot:4"]);
+    assert_eq!(report["robots_alive"], 19);
+}
+
+#[test]
+fn thirty_percent_of_the_robots_killed_and_the_swarm_carries_on() {
+    let (_run, report) = run_with(&["--chaos", "0.3"]);
+    let faults = report["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 6);
+    let killed: Vec<&str> = faults
+        .iter()
+        .map(|f| f["target"].as_str().unwrap())
+        .collect();
+    for f in faults {
+        assert!(f["detected_tick"].as_u64().is_some(), "undetected: {f:#}");
+    }
+    survivors_left_cleanly(&report, &killed);
+    assert!(report["prevented_fraction"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn a_killed_analyzer_is_restarted_and_planning_resumes() {
+    let (_run, report) = run_with(&["--kill", "analyzer@50"]);
+    let f = fault(&report, "analyzer");
+    let back = f["recovered_tick"]
+        .as_u64()
+        .expect("the Analyzer did not come back");
+    assert!(back >= 50);
+    assert_eq!(report["restarts"], 1);
+    let analyzers: Vec<String> = exits(&report)
+        .into_iter()
+        .filter(|(r, _)| r == "analyzer")
+        .map(|(_, e)| e)
+        .collect();
+    assert_eq!(
+        analyzers,
+        vec!["signal 9".to_string(), "exit 0".to_string()]
+    );
+    survivors_left_cleanly(&report, &["analyzer"]);
+}
+
+#[test]
+fn a_killed_planner_is_restarted() {
+    let (_run, report) = run_with(&["--kill", "planner@50"]);
+    let f = fault(&report, "planner");
+    assert!(f["detected_tick"].as_u64().is_some());
+    assert!(
+        f["recovered_tick"].as_u64().is_some(),
+        "the planner did not come back"
+    );
+    assert_eq!(report["restarts"], 1);
+    let planners: Vec<String> = exits(&report)
+        .into_iter()
+        .filter(|(r, _)| r == "planner")
+        .map(|(_, e)| e)
+        .collect();
+    assert_eq!(planners, vec!["signal 9".to_string(), "exit 0".to_string()]);
+    survivors_left_cleanly(&report, &["planner"]);
+}
+
+#[test]
+fn a_stopped_robot_is_waited_out_and_rejoins_when_continued() {
+    let (_run, report) = run_with(&["--kill", "robot:2@40:STOP", "--resume", "robot:2@80"]);
+    let f = fault(&report, "robot:2");
+    assert_eq!(f["signal"], "STOP");
+    let detected = f["detected_tick"]
+        .as_u64()
+        .expect("the hang was not noticed");
+    assert!((40..80).contains(&detected), "{f:#}");
+    assert!(f["recovered_tick"].as_u64().expect("it did not rejoin") >= 80);
+    // The same process, hung and continued, left cleanly at the end.
+    survivors_left_cleanly(&report, &[]);
+    assert_eq!(report["robots_alive"], 20);
+}
+
+#[test]
+fn a_terminated_robot_leaves_cleanly_and_is_counted() {
+    let (_run, report) = run_with(&["--kill", "robot:6@30:TERM"]);
+    let f = fault(&report, "robot:6");
+    assert!(f["detected_tick"].as_u64().is_some());
+    assert!(exits(&report).contains(&("robot:6".into(), "exit 143".into())));
+    survivors_left_cleanly(&report, &["robot:6"]);
+}
+
+#[test]
+fn bad_fault_arguments_are_refused_before_anything_starts() {
+    let small = scenario("small.toml");
+    for bad in [
+        ["--kill", "robot:99@10"],
+        ["--kill", "drone@10"],
+        ["--chaos", "1.5"],
+    ] {
+        let mut args = vec![
+            "run",
+            "--scenario",
+            small.to_str().unwrap(),
+            "--robots",
+            "20",
+            "--quiet",
+        ];
+        args.extend_from_slice(&bad);
+        let run = orchestrator(&args, Duration::from_secs(60));
+        assert!(!run.status().success(), "{bad:?} was accepted");
+        assert!(!run.out().exists());
+        run.assert_nothing_left();
+    }
+}
