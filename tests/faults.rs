@@ -204,3 +204,32 @@ fn bad_fault_arguments_are_refused_before_anything_starts() {
         run.assert_nothing_left();
     }
 }
+
+#[test]
+fn malformed_samples_are_rejected_counted_and_change_nothing() {
+    let (clean_run, clean) = run_with(&[]);
+    let (run, report) = run_with(&[
+        "--corrupt",
+        "problem@50",
+        "--corrupt",
+        "assignment@60",
+        "--corrupt",
+        "stale-assignment@70",
+        "--corrupt",
+        "report@80",
+    ]);
+    assert_eq!(clean["bus"]["rejected"], 0);
+    assert_eq!(report["corrupted"].as_array().unwrap().len(), 4);
+    // The NaN problem: the planner (1). The assignment naming goals that do not exist and the
+    // stale one: every robot, the Analyzer and the orchestrator (2 × 22). The NaN report: the
+    // orchestrator and the Analyzer (2).
+    assert_eq!(
+        report["bus"]["rejected"],
+        1 + 2 * (20 + 2) + 2,
+        "{:#}",
+        report["bus"]
+    );
+    // Every receiver kept its last good state: the run is the clean run, tick for tick.
+    assert_eq!(run.read("timeline.csv"), clean_run.read("timeline.csv"));
+    assert_eq!(report["damage"], clean["damage"]);
+}

@@ -448,6 +448,10 @@ pub struct AssignmentHeader {
     pub cost: f64,
     /// Wall time of the solve, microseconds.
     pub solve_us: u64,
+    /// Problems the planner rejected so far (malformed or stale).
+    pub rejected: u64,
+    /// Problems the planner saw missing so far (sequence gaps).
+    pub dropped: u64,
     /// 1 if the planner's memory warm-started this solve.
     pub memory_hit: u32,
     /// Valid entries of [`AssignmentHeader::goals`].
@@ -466,6 +470,8 @@ impl Default for AssignmentHeader {
             upper_bound: 0.0,
             cost: 0.0,
             solve_us: 0,
+            rejected: 0,
+            dropped: 0,
             memory_hit: 0,
             n_goals: 0,
             goals: [GoalSpec::default(); MAX_GOALS],

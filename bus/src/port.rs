@@ -52,10 +52,14 @@ impl Gaps {
     fn observe(&self, meta: &Meta) -> u64 {
         let mut last = self.last.borrow_mut();
         let prev = last.insert(meta.sender, meta.seq);
-        match prev {
+        let gap = match prev {
             Some(p) if meta.seq > p => meta.seq - p - 1,
             _ => 0,
+        };
+        if gap > 0 {
+            tracing::debug!(sender = meta.sender, seq = meta.seq, gap, "samples missing");
         }
+        gap
     }
 }
 

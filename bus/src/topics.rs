@@ -94,7 +94,7 @@ impl MessageTopic for MapTopic {
     type Msg = WorldMap;
     fn limits(robots: usize) -> TopicLimits {
         TopicLimits {
-            publishers: 2,
+            publishers: SPARE_PORTS,
             subscribers: robots + SPARE_PORTS,
             buffer: 1,
             history: 1,
@@ -113,7 +113,7 @@ impl SliceTopic for FrameTopic {
     type Entry = RobotSense;
     fn limits(robots: usize) -> TopicLimits {
         TopicLimits {
-            publishers: 2,
+            publishers: SPARE_PORTS,
             subscribers: robots + SPARE_PORTS,
             buffer: 1,
             history: 0,
@@ -164,7 +164,7 @@ impl SliceTopic for ProblemTopic {
     type Entry = Candidate;
     fn limits(_robots: usize) -> TopicLimits {
         TopicLimits {
-            publishers: 2,
+            publishers: SPARE_PORTS,
             subscribers: 4,
             buffer: 2,
             history: 1,
@@ -194,7 +194,7 @@ impl SliceTopic for AssignmentTopic {
     type Entry = RobotOrder;
     fn limits(robots: usize) -> TopicLimits {
         TopicLimits {
-            publishers: 2,
+            publishers: SPARE_PORTS,
             subscribers: robots + SPARE_PORTS,
             buffer: 2,
             history: 1,
@@ -222,7 +222,7 @@ impl MessageTopic for AnalyzerStatusTopic {
     type Msg = AnalyzerStatus;
     fn limits(_robots: usize) -> TopicLimits {
         TopicLimits {
-            publishers: 2,
+            publishers: SPARE_PORTS,
             subscribers: 4,
             buffer: 4,
             history: 0,

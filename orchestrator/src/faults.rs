@@ -175,6 +175,57 @@ impl Restart {
     }
 }
 
+/// A malformed sample the orchestrator publishes, as a buggy or hostile process would.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Corruption {
+    /// A problem whose candidates carry a NaN effect (the planner must reject it whole).
+    Problem,
+    /// An assignment whose orders name goals that do not exist.
+    Assignment,
+    /// A well-formed assignment of an epoch older than the one in force.
+    StaleAssignment,
+    /// A robot report with a NaN velocity.
+    Report,
+}
+
+/// `--corrupt KIND@TICK`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Corrupt {
+    /// What to send.
+    pub kind: Corruption,
+    /// At the start of this tick.
+    pub tick: u32,
+}
+
+impl FromStr for Corrupt {
+    type Err = FaultParseError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let err = |reason: String| FaultParseError {
+            given: s.to_string(),
+            reason,
+        };
+        let (kind, tick) = s.split_once('@').ok_or_else(|| err("no `@TICK`".into()))?;
+        let kind = match kind {
+            "problem" => Corruption::Problem,
+            "assignment" => Corruption::Assignment,
+            "stale-assignment" => Corruption::StaleAssignment,
+            "report" => Corruption::Report,
+            other => {
+                return Err(err(format!(
+                    "unknown sample `{other}` (problem, assignment, stale-assignment, report)"
+                )));
+            }
+        };
+        Ok(Corrupt {
+            kind,
+            tick: tick
+                .parse()
+                .map_err(|_| err(format!("tick `{tick}` is not a number")))?,
+        })
+    }
+}
+
 /// Everything to inject in one run.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FaultPlan {
@@ -182,6 +233,8 @@ pub struct FaultPlan {
     pub faults: Vec<Fault>,
     /// SIGCONTs to send, by tick.
     pub resumes: Vec<Resume>,
+    /// Malformed samples to publish, by tick.
+    pub corruptions: Vec<Corrupt>,
 }
 
 impl FaultPlan {
@@ -293,6 +346,19 @@ mod tests {
             let e = bad.parse::<Fault>().unwrap_err();
             assert_eq!(e.given, bad);
         }
+    }
+
+    #[test]
+    fn corruptions_parse() {
+        assert_eq!(
+            "stale-assignment@12".parse::<Corrupt>().unwrap(),
+            Corrupt {
+                kind: Corruption::StaleAssignment,
+                tick: 12
+            }
+        );
+        assert!("frame@1".parse::<Corrupt>().is_err());
+        assert!("report@x".parse::<Corrupt>().is_err());
     }
 
     #[test]

@@ -7,7 +7,8 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use bus::topics::{
-    AnalyzerStatusTopic, AssignmentTopic, FrameTopic, MapTopic, PresenceTopic, ReportTopic,
+    AnalyzerStatusTopic, AssignmentTopic, FrameTopic, MapTopic, PresenceTopic, ProblemTopic,
+    ReportTopic,
 };
 use bus::{
     AnalyzerStatus, Bus, BusConfig, FRAME_STOP, NONE, PRESENCE_HELLO, REPORT_BYE, REPORT_HELLO,
@@ -15,7 +16,7 @@ use bus::{
     SENDER_ORCHESTRATOR, WaitSet, Wake,
 };
 
-use crate::faults::{FaultRecord, FaultSignal, Restart};
+use crate::faults::{Corrupt, Corruption, FaultRecord, FaultSignal, Restart};
 use crate::report::{Latency, OutputError, TimelineRow, write_atomic};
 use crate::run::{ClockMode, PlannerChoice, RunConfig, RunError, analyzer_config_for};
 use crate::swarm::{Program, Role, Swarm, describe_exit};
@@ -54,6 +55,9 @@ pub(crate) struct Measured {
     pub faults: Vec<FaultRecord>,
     pub restarts: u32,
     pub goals_lost: u32,
+    pub planner_rejected: u64,
+    pub planner_dropped: u64,
+    pub corrupted: Vec<Corrupt>,
 }
 
 /// Whether a process takes part in the lockstep.
@@ -153,6 +157,15 @@ pub(crate) fn drive(
     let waiter = set.attach(&[&reports, &status_in, &assignments, &presence])?;
     let reports_set = WaitSet::new()?;
     let reports_waiter = reports_set.attach(&[&reports])?;
+    let mut corrupter = if config.faults.corruptions.is_empty() {
+        None
+    } else {
+        Some(Corrupter {
+            problems: bus.slice_publisher::<ProblemTopic>(SENDER_ORCHESTRATOR)?,
+            assignments: bus.slice_publisher::<AssignmentTopic>(SENDER_ORCHESTRATOR)?,
+            reports: bus.publisher::<ReportTopic>(0)?,
+        })
+    };
 
     // The run's own files (the Analyzer's configuration, the snapshots a restarted Analyzer
     // or planner resumes from) live in the bus root, which the run removes as a whole.
@@ -293,6 +306,13 @@ pub(crate) fn drive(
     for tick in 0..scenario.ticks() {
         let tick_start = Instant::now();
         inject(config, swarm, &mut crew, tick);
+        if let Some(c) = corrupter.as_mut() {
+            for corrupt in config.faults.corruptions.iter().filter(|c| c.tick == tick) {
+                c.send(corrupt.kind, n, newest_epoch)?;
+                m.corrupted.push(*corrupt);
+                tracing::info!(kind = ?corrupt.kind, tick, "malformed sample published");
+            }
+        }
         if swarm.child_event() {
             reap(&bus, swarm, &mut crew, world, tick, &config.restart);
         }
@@ -384,15 +404,21 @@ pub(crate) fn drive(
             assignments.drain(|view| {
                 let h = *view.header();
                 if h.epoch <= newest_epoch {
+                    assignments.reject(bus::Rejection::Stale {
+                        field: "assignment.epoch",
+                    });
                     return;
                 }
+                // Only a whole, valid assignment moves the epoch on (a malformed one with a
+                // far epoch must not hide the real ones that follow).
+                let Ok(orders) = view.entries() else { return };
                 newest_epoch = h.epoch;
+                m.planner_rejected = m.planner_rejected.max(h.rejected);
+                m.planner_dropped = m.planner_dropped.max(h.dropped);
                 m.epochs += 1;
                 m.memory_hits += u64::from(h.memory_hit != 0);
                 m.solve.record_us(h.solve_us);
-                if let Ok(orders) = view.entries() {
-                    take_assignment(&mut crew, &h, orders, tick);
-                }
+                take_assignment(&mut crew, &h, orders, tick);
                 if crew.planner == Liveness::Hung {
                     crew.planner = Liveness::Up;
                     crew.recovered(Role::Planner, tick);
@@ -580,6 +606,61 @@ pub(crate) fn drive(
 
 fn path_arg(p: PathBuf) -> OsString {
     p.into_os_string()
+}
+
+/// Publishes malformed samples, as a buggy or hostile process would: every receiver must
+/// reject them, count them and keep running on its last good state.
+struct Corrupter {
+    problems: bus::SlicePublisher<ProblemTopic>,
+    assignments: bus::SlicePublisher<AssignmentTopic>,
+    reports: bus::Publisher<ReportTopic>,
+}
+
+impl Corrupter {
+    fn send(&mut self, kind: Corruption, robots: usize, newest_epoch: u64) -> Result<(), RunError> {
+        let far_epoch = u64::MAX / 2;
+        match kind {
+            Corruption::Problem => self.problems.send_with(
+                1,
+                |h| {
+                    h.epoch = far_epoch;
+                    h.n_goals = 1;
+                    h.n_robots = 1;
+                    h.goals[0].weight = 1.0;
+                },
+                |_| bus::Candidate {
+                    robot: 0,
+                    goal: 0,
+                    effect: f32::NAN,
+                    cost: 0.0,
+                },
+            )?,
+            Corruption::Assignment => self.assignments.send_with(
+                robots,
+                |h| {
+                    h.epoch = far_epoch;
+                    h.n_goals = 0;
+                },
+                |_| bus::RobotOrder {
+                    goal: bus::MAX_GOALS as u32 + 7,
+                },
+            )?,
+            Corruption::StaleAssignment => self.assignments.send_with(
+                robots,
+                |h| h.epoch = newest_epoch.saturating_sub(1).max(1),
+                |_| bus::RobotOrder::default(),
+            )?,
+            Corruption::Report => {
+                let mut r = RobotReport {
+                    kind: REPORT_TICK,
+                    ..Default::default()
+                };
+                r.velocity.x = f32::NAN;
+                self.reports.send(r)?;
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Sends this tick's faults and resumes.

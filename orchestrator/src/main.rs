@@ -8,7 +8,7 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 use orchestrator::compare::{CompareConfig, Contender};
-use orchestrator::faults::{Fault, FaultPlan, Restart, RestartPolicy, Resume};
+use orchestrator::faults::{Corrupt, Fault, FaultPlan, Restart, RestartPolicy, Resume};
 use orchestrator::run::{ClockMode, PlannerChoice, RunConfig};
 use orchestrator::scenario::Scenario;
 
@@ -146,6 +146,10 @@ struct RunArgs {
     /// Send SIGCONT to a stopped process: TARGET@TICK. Repeatable.
     #[arg(long = "resume", value_name = "TARGET@TICK")]
     resumes: Vec<Resume>,
+    /// Publish a malformed sample: KIND@TICK, KIND = problem | assignment | stale-assignment |
+    /// report. Receivers must reject and count it and keep running. Repeatable.
+    #[arg(long = "corrupt", value_name = "KIND@TICK")]
+    corruptions: Vec<Corrupt>,
     /// SIGKILL this fraction of the robots at seeded random ticks.
     #[arg(long, value_name = "FRACTION")]
     chaos: Option<f64>,
@@ -220,6 +224,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut faults = FaultPlan {
         faults: args.kills,
         resumes: args.resumes,
+        corruptions: args.corruptions,
     };
     if let Some(fraction) = args.chaos {
         if !(0.0..=1.0).contains(&fraction) {

@@ -211,6 +211,8 @@ pub struct Report {
     pub robot_resources: RobotResources,
     /// Faults injected and what became of them.
     pub faults: Vec<crate::faults::FaultRecord>,
+    /// Malformed samples published on purpose (`--corrupt`); each must show in `bus.rejected`.
+    pub corrupted: Vec<CorruptLine>,
     /// Goals whose robot died and that were never reassigned while their fire burned (an epoch
     /// after the death).
     pub goals_lost: u32,
@@ -224,6 +226,15 @@ pub struct Report {
     pub interrupted: bool,
     /// What was left behind.
     pub leftovers: LeftoverCount,
+}
+
+/// One malformed sample published on purpose.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CorruptLine {
+    /// What was sent.
+    pub kind: crate::faults::Corruption,
+    /// At the start of which tick.
+    pub tick: u32,
 }
 
 /// One child process of the run.

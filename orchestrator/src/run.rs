@@ -425,14 +425,24 @@ fn build_report(
         bus: BusHealth {
             rejected: m.rejected_here
                 + reports.iter().map(|r| r.rejected).sum::<u64>()
-                + analyzer.map_or(0, |a| a.rejected),
+                + analyzer.map_or(0, |a| a.rejected)
+                + m.planner_rejected,
             dropped: m.dropped_here
                 + reports.iter().map(|r| r.dropped).sum::<u64>()
-                + analyzer.map_or(0, |a| a.dropped),
+                + analyzer.map_or(0, |a| a.dropped)
+                + m.planner_dropped,
             missed_ticks: m.missed_ticks,
         },
         robot_resources,
         faults: m.faults.clone(),
+        corrupted: m
+            .corrupted
+            .iter()
+            .map(|c| crate::report::CorruptLine {
+                kind: c.kind,
+                tick: c.tick,
+            })
+            .collect(),
         goals_lost: m.goals_lost,
         restarts: m.restarts,
         processes: Vec::new(),

@@ -393,6 +393,9 @@ pub fn run(args: &PlannerArgs) -> Result<Ending, PlannerError> {
                 h.cost = answer.cost;
                 h.solve_us = started.elapsed().as_micros().min(u64::MAX as u128) as u64;
                 h.memory_hit = u32::from(answer.memory_hit);
+                h.rejected = problems.stats().rejected() + frames.stats().rejected();
+                // Frames are read for the stop flag only: skipping them while solving is no loss.
+                h.dropped = problems.stats().dropped();
                 h.n_goals = header.n_goals;
                 h.goals = header.goals;
             },
