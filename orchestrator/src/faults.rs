@@ -403,13 +403,13 @@ mod tests {
     fn targets_are_checked_against_the_run() {
         let plan = FaultPlan {
             faults: vec!["robot:5@1".parse().unwrap()],
-            resumes: vec![],
+            ..Default::default()
         };
         assert!(plan.check(5, true).is_err());
         assert!(plan.check(6, true).is_ok());
         let plan = FaultPlan {
             faults: vec!["planner@1".parse().unwrap()],
-            resumes: vec![],
+            ..Default::default()
         };
         assert!(plan.check(6, false).is_err());
     }
