@@ -2,6 +2,7 @@
 //! swarm run. The binary (`main.rs`) is a thin command line over [`run::run`].
 
 pub mod bench_bus;
+pub mod bench_faults;
 pub mod compare;
 pub mod faults;
 pub mod lockstep;

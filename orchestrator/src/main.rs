@@ -42,6 +42,9 @@ enum Command {
     /// One peer process of `bench-bus` (started by it; not meant to be called by hand).
     #[command(hide = true)]
     BenchPeer(orchestrator::bench_bus::PeerArgs),
+    /// Faults: prevented damage with --chaos against the same seed without faults, and
+    /// detection time per kind of fault; print the table.
+    BenchFaults(BenchFaultsArgs),
 }
 
 /// Which scenario, with overrides.
@@ -172,6 +175,34 @@ struct CompareArgs {
     process: ProcessArgs,
 }
 
+#[derive(clap::Args)]
+// The faults' runs wait out a hang for one tick timeout each: a shorter default keeps them short.
+#[command(mut_arg("tick_timeout_ms", |a| a.default_value("300")))]
+struct BenchFaultsArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Seeds: the scenario's seed and the ones after it [default: 3, 1 with --quick].
+    #[arg(long)]
+    seeds: Option<u32>,
+    /// Output directory [default: runs/<scenario name>-bench-faults].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Where the JSON goes [default: <out>/bench-faults.json].
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Fraction of the robots the chaos runs SIGKILL.
+    #[arg(long, default_value_t = 0.3)]
+    chaos: f64,
+    /// Faults of each kind per fault run [default: 3, 2 with --quick].
+    #[arg(long)]
+    per_kind: Option<u32>,
+    /// A short check: 20 robots, 600 ticks, 1 seed (unless given).
+    #[arg(long)]
+    quick: bool,
+    #[command(flatten)]
+    process: ProcessArgs,
+}
+
 /// A child process's ending as its exit status.
 fn child_exit(ending: anyhow::Result<bus::Ending>) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::from(ending?.exit_code()))
@@ -191,6 +222,51 @@ fn main() -> anyhow::Result<ExitCode> {
         Command::BenchBus(args) => {
             bus::logging::init("warn");
             orchestrator::bench_bus::run(&args).context("bench-bus failed")?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::BenchFaults(args) => {
+            bus::logging::init("warn");
+            let mut scenario = args.scenario.load()?;
+            if args.quick {
+                let robots = args
+                    .scenario
+                    .robots
+                    .is_none()
+                    .then(|| scenario.fleet().count.min(20));
+                let ticks = args
+                    .scenario
+                    .ticks
+                    .is_none()
+                    .then(|| scenario.ticks().min(600));
+                scenario = scenario.with_overrides(robots, ticks, None)?;
+            }
+            let out_dir = args.out.unwrap_or_else(|| {
+                PathBuf::from("runs").join(format!("{}-bench-faults", scenario.name()))
+            });
+            let config = orchestrator::bench_faults::BenchFaultsConfig {
+                base: args.process.config(scenario.clone(), out_dir.clone())?,
+                seeds: args.seeds.unwrap_or(if args.quick { 1 } else { 3 }),
+                per_kind: args.per_kind.unwrap_or(if args.quick { 2 } else { 3 }),
+                chaos: args.chaos,
+                json: args
+                    .json
+                    .unwrap_or_else(|| out_dir.join("bench-faults.json")),
+                out_dir: out_dir.clone(),
+                scenario,
+            };
+            let bench = orchestrator::bench_faults::bench(&config, |r| {
+                eprintln!(
+                    "{:>6} seed {}: {} faults, {} detected, {} recovered, goals lost {}, restarts {}, prevented {:.3}, {:.1} s",
+                    r.run, r.seed, r.faults, r.detected, r.recovered, r.goals_lost, r.restarts, r.prevented, r.wall_s
+                );
+            })
+            .context("bench-faults failed")?;
+            print!("{}", orchestrator::bench_faults::table(&bench));
+            println!(
+                "results in {} and {}",
+                out_dir.display(),
+                config.json.display()
+            );
             Ok(ExitCode::SUCCESS)
         }
         Command::BenchPeer(args) => {
