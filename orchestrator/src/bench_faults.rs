@@ -23,7 +23,7 @@ use serde::Serialize;
 
 use crate::compare::Spread;
 use crate::faults::{Fault, FaultPlan, FaultRecord, FaultSignal, RestartPolicy, Resume};
-use crate::report::{OutputError, Report, write_atomic};
+use crate::report::{OutputError, Report, ThreatLine, write_atomic};
 use crate::run::{PlannerChoice, RunConfig, RunError, run};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::swarm::Role;
@@ -207,20 +207,10 @@ pub fn capacity_lost(faults: &[FaultRecord], robots: u32, ticks: u32) -> f64 {
         return 0.0;
     }
     let mut first_kill: Vec<(u32, u32)> = Vec::new();
-    for f in faults {
-        if f.signal == FaultSignal::Stop {
-            continue;
-        }
-        let Some(id) = f
-            .target
-            .strip_prefix("robot:")
-            .and_then(|id| id.parse::<u32>().ok())
-        else {
-            continue;
-        };
+    for (id, tick) in robot_losses(faults) {
         match first_kill.iter_mut().find(|(r, _)| *r == id) {
-            Some((_, tick)) => *tick = (*tick).min(f.tick),
-            None => first_kill.push((id, f.tick)),
+            Some((_, t)) => *t = (*t).min(tick),
+            None => first_kill.push((id, tick)),
         }
     }
     let lost: u64 = first_kill
@@ -228,6 +218,59 @@ pub fn capacity_lost(faults: &[FaultRecord], robots: u32, ticks: u32) -> f64 {
         .map(|(_, tick)| u64::from(ticks.saturating_sub(*tick)))
         .sum();
     lost as f64 / (u64::from(robots) * u64::from(ticks)) as f64
+}
+
+/// Per tick of a run of `ticks`, whether a fire burned: some threat appeared at or before it
+/// and was not yet out at its start. The ticks in which there was work to do.
+pub fn burning_ticks(threats: &[ThreatLine], ticks: u32) -> Vec<bool> {
+    let mut busy = vec![false; ticks as usize];
+    for t in threats {
+        let end = t.removed_tick.unwrap_or(ticks).min(ticks);
+        for slot in busy
+            .iter_mut()
+            .take(end as usize)
+            .skip(t.appeared_tick as usize)
+        {
+            *slot = true;
+        }
+    }
+    busy
+}
+
+/// The capacity lost counted over the ticks in which there was work (`busy`, of the clean
+/// run: the work that was there to do): Σ over the killed robots of the busy ticks from their
+/// kill on, over `robots ×` the busy ticks. A robot killed after the last fire went out costs
+/// nothing here.
+pub fn capacity_lost_while_burning(faults: &[FaultRecord], robots: u32, busy: &[bool]) -> f64 {
+    let busy_ticks = busy.iter().filter(|b| **b).count() as u64;
+    if robots == 0 || busy_ticks == 0 {
+        return 0.0;
+    }
+    let mut first_kill: Vec<(u32, u32)> = Vec::new();
+    for (id, tick) in robot_losses(faults) {
+        match first_kill.iter_mut().find(|(r, _)| *r == id) {
+            Some((_, t)) => *t = (*t).min(tick),
+            None => first_kill.push((id, tick)),
+        }
+    }
+    let lost: u64 = first_kill
+        .iter()
+        .map(|(_, tick)| busy.iter().skip(*tick as usize).filter(|b| **b).count() as u64)
+        .sum();
+    lost as f64 / (u64::from(robots) * busy_ticks) as f64
+}
+
+/// The robots whose process a fault ended (SIGKILL or SIGTERM), with the fault's tick.
+fn robot_losses(faults: &[FaultRecord]) -> impl Iterator<Item = (u32, u32)> + '_ {
+    faults
+        .iter()
+        .filter(|f| f.signal != FaultSignal::Stop)
+        .filter_map(|f| {
+            f.target
+                .strip_prefix("robot:")
+                .and_then(|id| id.parse::<u32>().ok())
+                .map(|id| (id, f.tick))
+        })
 }
 
 /// The verdict on a chaos run's loss against its capacity lost (rule: [`PROPORTIONAL_RATIO`]).
@@ -288,6 +331,16 @@ pub struct ChaosRow {
     pub ratio: Option<f64>,
     /// Judged by [`PROPORTIONAL_RATIO`].
     pub verdict: Verdict,
+    /// The capacity lost counted over the ticks in which a fire burned in the clean run.
+    pub capacity_lost_while_burning: f64,
+    /// `loss / capacity_lost_while_burning`.
+    pub ratio_while_burning: Option<f64>,
+    /// That ratio judged by the same rule.
+    pub verdict_while_burning: Verdict,
+    /// The tick the last fire of the clean run went out (`None`: one still burned at the end).
+    pub last_fire_out: Option<u32>,
+    /// Kills at a tick in which a fire burned in the clean run.
+    pub kills_while_burning: usize,
     /// Robots killed.
     pub killed: usize,
     /// Of them, detected.
@@ -311,6 +364,12 @@ pub struct ChaosSummary {
     pub ratio: Option<f64>,
     /// Judged on the means.
     pub verdict: Verdict,
+    /// Capacity lost while fires burned, over the seeds.
+    pub capacity_lost_while_burning: Spread,
+    /// Mean loss over mean capacity lost while fires burned.
+    pub ratio_while_burning: Option<f64>,
+    /// Judged on those means.
+    pub verdict_while_burning: Verdict,
 }
 
 /// Detection and recovery of one kind of fault, over every run that injected it.
@@ -746,15 +805,29 @@ pub fn bench(
         let faulty = one("faults", detection.plan.clone())?;
 
         let capacity = capacity_lost(&chaotic.faults, chaotic.robots, chaotic.ticks);
+        let busy = burning_ticks(&clean.threats, clean.ticks);
+        let burning = capacity_lost_while_burning(&chaotic.faults, chaotic.robots, &busy);
         let l = loss(clean.prevented_fraction, chaotic.prevented_fraction);
+        let ratio = |c: f64| l.filter(|_| c > 0.0).map(|l| l / c);
         chaos.push(ChaosRow {
             seed,
             clean_prevented: clean.prevented_fraction,
             chaos_prevented: chaotic.prevented_fraction,
             loss: l,
             capacity_lost: capacity,
-            ratio: l.filter(|_| capacity > 0.0).map(|l| l / capacity),
+            ratio: ratio(capacity),
             verdict: Verdict::judge(l, capacity),
+            capacity_lost_while_burning: burning,
+            ratio_while_burning: ratio(burning),
+            verdict_while_burning: Verdict::judge(l, burning),
+            last_fire_out: if busy.last().copied().unwrap_or(false) {
+                None
+            } else {
+                busy.iter().rposition(|b| *b).map(|t| t as u32 + 1)
+            },
+            kills_while_burning: robot_losses(&chaotic.faults)
+                .filter(|(_, tick)| busy.get(*tick as usize).copied().unwrap_or(false))
+                .count(),
             killed: chaotic.faults.len(),
             detected: chaotic
                 .faults
@@ -790,15 +863,23 @@ pub fn bench(
     let capacities: Vec<f64> = chaos.iter().map(|c| c.capacity_lost).collect();
     let loss_spread = Spread::of(&losses);
     let capacity_spread = Spread::of(&capacities);
+    let burning_spread = Spread::of(
+        &chaos
+            .iter()
+            .map(|c| c.capacity_lost_while_burning)
+            .collect::<Vec<_>>(),
+    );
     let mean_loss = (losses.len() == chaos.len()).then_some(loss_spread.mean);
+    let mean_ratio = |c: f64| mean_loss.filter(|_| c > 0.0).map(|l| l / c);
     let chaos_summary = ChaosSummary {
         fraction: config.chaos,
         loss: loss_spread,
         capacity_lost: capacity_spread,
-        ratio: mean_loss
-            .filter(|_| capacity_spread.mean > 0.0)
-            .map(|l| l / capacity_spread.mean),
+        ratio: mean_ratio(capacity_spread.mean),
         verdict: Verdict::judge(mean_loss, capacity_spread.mean),
+        capacity_lost_while_burning: burning_spread,
+        ratio_while_burning: mean_ratio(burning_spread.mean),
+        verdict_while_burning: Verdict::judge(mean_loss, burning_spread.mean),
     };
     let bench = FaultBench {
         scenario: config.scenario.name().to_string(),
@@ -877,14 +958,15 @@ pub fn table(b: &FaultBench) -> String {
     out.push_str(&format!(
         "## Prevented damage, clean against --chaos {}\n\n\
          Capacity lost: Σ over killed robots of (ticks − kill tick) / (robots × ticks). \
+         *While burning*: the same over the ticks in which a fire burned in the clean run only (a robot killed after the last fire is out costs nothing). \
          Rule: the loss 1 − chaos/clean is *in proportion* when loss / capacity lost ≤ {}, a *collapse* beyond.\n\n\
-         | seed | clean prevented | chaos prevented | loss | capacity lost | loss / capacity | verdict | killed | detected | recovered | goals lost |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+         | seed | clean prevented | chaos prevented | loss | capacity lost | loss / capacity | verdict | capacity lost while burning | loss / it | verdict | last fire out (tick) | kills while burning | killed | detected | recovered | goals lost |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         b.chaos_summary.fraction, b.proportional_ratio
     ));
     for c in &b.chaos {
         out.push_str(&format!(
-            "| {} | {:.3} | {:.3} | {} | {:.3} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {:.3} | {:.3} | {} | {:.3} | {} | {} | {:.3} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             c.seed,
             c.clean_prevented,
             c.chaos_prevented,
@@ -892,6 +974,12 @@ pub fn table(b: &FaultBench) -> String {
             c.capacity_lost,
             opt(c.ratio, 2),
             c.verdict.text(),
+            c.capacity_lost_while_burning,
+            opt(c.ratio_while_burning, 2),
+            c.verdict_while_burning.text(),
+            c.last_fire_out
+                .map_or_else(|| "still burning".into(), |t| t.to_string()),
+            c.kills_while_burning,
             c.killed,
             c.detected,
             c.recovered,
@@ -900,13 +988,17 @@ pub fn table(b: &FaultBench) -> String {
     }
     let s = &b.chaos_summary;
     out.push_str(&format!(
-        "| **mean** | | | {:.3} ± {:.3} | {:.3} ± {:.3} | {} | **{}** | | | | |\n\n",
+        "| **mean** | | | {:.3} ± {:.3} | {:.3} ± {:.3} | {} | **{}** | {:.3} ± {:.3} | {} | **{}** | | | | | | |\n\n",
         s.loss.mean,
         s.loss.std,
         s.capacity_lost.mean,
         s.capacity_lost.std,
         opt(s.ratio, 2),
-        s.verdict.text()
+        s.verdict.text(),
+        s.capacity_lost_while_burning.mean,
+        s.capacity_lost_while_burning.std,
+        opt(s.ratio_while_burning, 2),
+        s.verdict_while_burning.text()
     ));
     out.push_str(&format!(
         "## Detection per kind of fault\n\n\
@@ -1019,6 +1111,48 @@ mod tests {
         // A kill at tick 0 takes the robot's whole run.
         let whole = [record("robot:0", FaultSignal::Kill, 0)];
         assert!((capacity_lost(&whole, 4, 100) - 0.25).abs() < 1e-12);
+    }
+
+    fn threat(appeared_tick: u32, removed_tick: Option<u32>) -> ThreatLine {
+        ThreatLine {
+            id: 0,
+            fire_type: "brush".into(),
+            appeared_tick,
+            removed_tick,
+            danger: 0.3,
+        }
+    }
+
+    #[test]
+    fn burning_ticks_span_each_fire_from_appearance_to_removal() {
+        let busy = burning_ticks(
+            &[threat(2, Some(4)), threat(3, Some(5)), threat(8, None)],
+            10,
+        );
+        assert_eq!(
+            busy,
+            [
+                false, false, true, true, true, false, false, false, true, true
+            ]
+        );
+        assert!(burning_ticks(&[], 3).iter().all(|b| !b));
+    }
+
+    #[test]
+    fn capacity_lost_while_burning_counts_only_ticks_with_work() {
+        // Fires burn in ticks 0..40 of 100: 40 busy ticks, 4 robots.
+        let busy = burning_ticks(&[threat(0, Some(40))], 100);
+        let faults = [
+            // 30 busy ticks lost.
+            record("robot:0", FaultSignal::Kill, 10),
+            // After the last fire: nothing lost.
+            record("robot:1", FaultSignal::Kill, 60),
+            record("robot:2", FaultSignal::Stop, 0),
+        ];
+        assert!((capacity_lost_while_burning(&faults, 4, &busy) - 30.0 / 160.0).abs() < 1e-12);
+        // Counted over the whole run instead: (90 + 40) / 400.
+        assert!((capacity_lost(&faults, 4, 100) - 130.0 / 400.0).abs() < 1e-12);
+        assert_eq!(capacity_lost_while_burning(&faults, 4, &[false; 100]), 0.0);
     }
 
     #[test]
