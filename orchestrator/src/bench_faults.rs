@@ -23,7 +23,7 @@ use serde::Serialize;
 
 use crate::compare::Spread;
 use crate::faults::{Fault, FaultPlan, FaultRecord, FaultSignal, RestartPolicy, Resume};
-use crate::report::{OutputError, Report, ThreatLine, write_atomic};
+use crate::report::{OutputError, Percentiles, Report, ThreatLine, write_atomic};
 use crate::run::{PlannerChoice, RunConfig, RunError, run};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::swarm::Role;
@@ -349,6 +349,17 @@ pub struct ChaosRow {
     pub recovered: usize,
     /// Goals lost in the chaos run.
     pub goals_lost: u32,
+    /// Tick-loop wall time of the clean run, seconds.
+    pub clean_ticks_wall_s: f64,
+    /// Tick-loop wall time of the chaos run, seconds.
+    pub chaos_ticks_wall_s: f64,
+    /// `(chaos − clean tick-loop wall) / killed`, milliseconds: what a robot's death costs the
+    /// whole swarm's clock (a lower bound: the chaos run has fewer robots to wait for).
+    pub extra_ms_per_kill: Option<f64>,
+    /// Tick time of the clean run.
+    pub clean_tick_ms: Percentiles,
+    /// Tick time of the chaos run.
+    pub chaos_tick_ms: Percentiles,
 }
 
 /// Chaos over all seeds.
@@ -840,6 +851,12 @@ pub fn bench(
                 .filter(|f| f.recovered_tick.is_some())
                 .count(),
             goals_lost: chaotic.goals_lost,
+            clean_ticks_wall_s: clean.wall_s,
+            chaos_ticks_wall_s: chaotic.wall_s,
+            extra_ms_per_kill: (!chaotic.faults.is_empty())
+                .then(|| (chaotic.wall_s - clean.wall_s) * 1e3 / chaotic.faults.len() as f64),
+            clean_tick_ms: clean.tick_ms,
+            chaos_tick_ms: chaotic.tick_ms,
         });
         chaos_records.extend(chaotic.faults);
         fault_records.extend(faulty.faults);
@@ -1000,6 +1017,29 @@ pub fn table(b: &FaultBench) -> String {
         opt(s.ratio_while_burning, 2),
         s.verdict_while_burning.text()
     ));
+    out.push_str(
+        "### What the kills cost the clock\n\n\
+         Extra tick-loop time per kill: (chaos − clean tick-loop wall time) / robots killed, same seed side by side \
+         (a lower bound: the chaos run has fewer robots to wait for).\n\n\
+         | seed | tick loop s clean | chaos | extra ms per kill | tick ms p50 clean / chaos | p99 clean / chaos | max clean / chaos |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for c in &b.chaos {
+        out.push_str(&format!(
+            "| {} | {:.2} | {:.2} | {} | {:.2} / {:.2} | {:.1} / {:.1} | {:.1} / {:.1} |\n",
+            c.seed,
+            c.clean_ticks_wall_s,
+            c.chaos_ticks_wall_s,
+            opt(c.extra_ms_per_kill, 1),
+            c.clean_tick_ms.p50,
+            c.chaos_tick_ms.p50,
+            c.clean_tick_ms.p99,
+            c.chaos_tick_ms.p99,
+            c.clean_tick_ms.max,
+            c.chaos_tick_ms.max,
+        ));
+    }
+    out.push('\n');
     out.push_str(&format!(
         "## Detection per kind of fault\n\n\
          Fault runs: {} of each kind per run, one every {} ticks over the middle 80 % of the run, each SIGSTOP continued {} ticks later. \

@@ -184,7 +184,8 @@ struct BenchFaultsArgs {
     /// Seeds: the scenario's seed and the ones after it [default: 3, 1 with --quick].
     #[arg(long)]
     seeds: Option<u32>,
-    /// Output directory [default: runs/<scenario name>-bench-faults].
+    /// Output directory [default: runs/<scenario name>-bench-faults, with --quick
+    /// runs/<scenario name>-bench-faults-quick].
     #[arg(long)]
     out: Option<PathBuf>,
     /// Where the JSON goes [default: <out>/bench-faults.json].
@@ -241,7 +242,8 @@ fn main() -> anyhow::Result<ExitCode> {
                 scenario = scenario.with_overrides(robots, ticks, None)?;
             }
             let out_dir = args.out.unwrap_or_else(|| {
-                PathBuf::from("runs").join(format!("{}-bench-faults", scenario.name()))
+                let quick = if args.quick { "-quick" } else { "" };
+                PathBuf::from("runs").join(format!("{}-bench-faults{quick}", scenario.name()))
             });
             let config = orchestrator::bench_faults::BenchFaultsConfig {
                 base: args.process.config(scenario.clone(), out_dir.clone())?,
