@@ -61,8 +61,15 @@ pub fn census(bus: &Bus) -> Result<NodeCensus, BusError> {
 /// Removes the resources of every dead node of the run and returns who they were. Waiters of
 /// the run then wake with `peer_died` set.
 pub fn sweep_dead_nodes(bus: &Bus) -> Result<Vec<NodeInfo>, BusError> {
+    sweep(bus.iceoryx(), bus.config())
+}
+
+fn sweep(
+    iceoryx: &iceoryx2::config::Config,
+    config: &BusConfig,
+) -> Result<Vec<NodeInfo>, BusError> {
     let mut dead = Vec::new();
-    Node::<ipc::Service>::list(bus.iceoryx(), |state| {
+    Node::<ipc::Service>::list(iceoryx, |state| {
         if let NodeState::Dead(view) = state {
             let who = info(view.details());
             match view.blocking_remove_stale_resources(Duration::from_millis(100)) {
@@ -75,9 +82,75 @@ pub fn sweep_dead_nodes(bus: &Bus) -> Result<Vec<NodeInfo>, BusError> {
     .map_err(|e| io_err("list nodes", e))?;
     if !dead.is_empty() {
         // Sleepers on the run's doorbells learn of it now, not at their next timeout.
-        crate::bell::announce_peer_death(bus.config())?;
+        crate::bell::announce_peer_death(config)?;
     }
     Ok(dead)
+}
+
+/// Sweeps a run's dead nodes on a thread of its own. A sweep lists every node of the run and
+/// takes tens of milliseconds with 100 robots; done in the lockstep tick it would stall the
+/// whole swarm at every death. Requests made while a sweep runs are served by one more sweep.
+#[derive(Debug)]
+pub struct Sweeper {
+    requests: Option<std::sync::mpsc::Sender<()>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    cleaned: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl Sweeper {
+    /// A sweeper for the run of `config`.
+    pub fn start(config: &BusConfig) -> Result<Self, BusError> {
+        let iceoryx = config.iceoryx()?;
+        let config = config.clone();
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let cleaned = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let counter = std::sync::Arc::clone(&cleaned);
+        let thread = std::thread::Builder::new()
+            .name("dead-node-sweeper".into())
+            .spawn(move || {
+                while rx.recv().is_ok() {
+                    // Coalesce: one sweep serves every request queued so far.
+                    while rx.try_recv().is_ok() {}
+                    match sweep(&iceoryx, &config) {
+                        Ok(dead) if !dead.is_empty() => {
+                            counter
+                                .fetch_add(dead.len() as u64, std::sync::atomic::Ordering::Relaxed);
+                            tracing::info!(nodes = dead.len(), "dead nodes cleaned up");
+                        }
+                        Ok(_) => {}
+                        Err(e) => tracing::warn!(error = %e, "dead-node sweep failed"),
+                    }
+                }
+            })
+            .map_err(|e| crate::setup_err("start the dead-node sweeper", e))?;
+        Ok(Self {
+            requests: Some(tx),
+            thread: Some(thread),
+            cleaned,
+        })
+    }
+
+    /// Asks for a sweep; returns at once.
+    pub fn request(&self) {
+        if let Some(tx) = &self.requests {
+            let _ = tx.send(());
+        }
+    }
+
+    /// Dead nodes cleaned up so far.
+    pub fn cleaned(&self) -> u64 {
+        self.cleaned.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+impl Drop for Sweeper {
+    /// Finishes the sweeps asked for, then stops the thread.
+    fn drop(&mut self) {
+        self.requests.take();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 /// What of a run is still on the system.

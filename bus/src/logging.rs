@@ -3,6 +3,12 @@
 
 use tracing_subscriber::EnvFilter;
 
+/// The default filter of the many child processes: warnings, but iceoryx2's own only from
+/// errors up. iceoryx2 warns (with a dump of its port state) about races a restart makes on
+/// purpose, e.g. a connection to the dead predecessor's port that the sweep removes meanwhile;
+/// `RUST_LOG` brings them back.
+pub const CHILD_DEFAULT: &str = "warn,iceoryx2_bb_loggers=error";
+
 /// Installs the process's log subscriber. `default` is the filter when `RUST_LOG` is unset,
 /// e.g. `"info"` for the orchestrator and `"warn"` for the many children. Calling it twice is
 /// harmless (the second call does nothing).

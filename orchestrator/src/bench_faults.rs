@@ -811,12 +811,20 @@ pub fn bench(
             Ok(report)
         };
         let clean = one("clean", FaultPlan::default())?;
-        let chaos_plan = FaultPlan::default().with_chaos(config.chaos, robots, ticks, seed);
+        // Kills land while fires burn (the middle 80 % of the clean run's burning period):
+        // on the paper's scenario every fire is out by tick ~400 of 2000, and kills after
+        // that cost nothing and test nothing.
+        let busy = burning_ticks(&clean.threats, clean.ticks);
+        let burning_until = busy
+            .iter()
+            .rposition(|b| *b)
+            .map_or(ticks, |t| t as u32 + 1);
+        let window = FaultPlan::chaos_window(burning_until);
+        let chaos_plan = FaultPlan::default().with_chaos(config.chaos, robots, window, seed);
         let chaotic = one("chaos", chaos_plan)?;
         let faulty = one("faults", detection.plan.clone())?;
 
         let capacity = capacity_lost(&chaotic.faults, chaotic.robots, chaotic.ticks);
-        let busy = burning_ticks(&clean.threats, clean.ticks);
         let burning = capacity_lost_while_burning(&chaotic.faults, chaotic.robots, &busy);
         let l = loss(clean.prevented_fraction, chaotic.prevented_fraction);
         let ratio = |c: f64| l.filter(|_| c > 0.0).map(|l| l / c);

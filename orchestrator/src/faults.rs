@@ -238,10 +238,21 @@ pub struct FaultPlan {
 }
 
 impl FaultPlan {
+    /// The middle 80 % of a run of `ticks`: where `--chaos` kills by default.
+    pub fn chaos_window(ticks: u32) -> std::ops::Range<u32> {
+        ticks / 10..(ticks * 9 / 10).max(ticks / 10 + 1)
+    }
+
     /// The plan with `--chaos FRACTION` added: `round(fraction × robots)` distinct robots, each
-    /// SIGKILLed at a tick drawn uniformly from the middle 80 % of the run, from a stream seeded
-    /// by the scenario seed (the same seed kills the same robots at the same ticks).
-    pub fn with_chaos(mut self, fraction: f64, robots: u32, ticks: u32, seed: u64) -> Self {
+    /// SIGKILLed at a tick drawn uniformly from `window`, from a stream seeded by the scenario
+    /// seed (the same seed kills the same robots at the same ticks).
+    pub fn with_chaos(
+        mut self,
+        fraction: f64,
+        robots: u32,
+        window: std::ops::Range<u32>,
+        seed: u64,
+    ) -> Self {
         let k = ((fraction.clamp(0.0, 1.0) * robots as f64).round() as u32).min(robots);
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xC4A0_5EED);
         let mut ids: Vec<u32> = (0..robots).collect();
@@ -250,9 +261,9 @@ impl FaultPlan {
             let j = rng.random_range(i..ids.len());
             ids.swap(i, j);
         }
-        let (lo, hi) = (ticks / 10, (ticks * 9 / 10).max(ticks / 10 + 1));
+        let window = window.start..window.end.max(window.start + 1);
         for &id in &ids[..k as usize] {
-            let tick = rng.random_range(lo..hi);
+            let tick = rng.random_range(window.clone());
             self.faults.push(Fault {
                 target: Role::Robot(id),
                 tick,
@@ -363,9 +374,9 @@ mod tests {
 
     #[test]
     fn chaos_is_seeded_distinct_and_inside_the_run() {
-        let a = FaultPlan::default().with_chaos(0.3, 100, 2000, 7);
-        let b = FaultPlan::default().with_chaos(0.3, 100, 2000, 7);
-        let c = FaultPlan::default().with_chaos(0.3, 100, 2000, 8);
+        let a = FaultPlan::default().with_chaos(0.3, 100, FaultPlan::chaos_window(2000), 7);
+        let b = FaultPlan::default().with_chaos(0.3, 100, FaultPlan::chaos_window(2000), 7);
+        let c = FaultPlan::default().with_chaos(0.3, 100, FaultPlan::chaos_window(2000), 8);
         assert_eq!(a, b);
         assert_ne!(a, c);
         assert_eq!(a.faults.len(), 30);

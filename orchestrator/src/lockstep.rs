@@ -147,6 +147,7 @@ pub(crate) fn drive(
     let n = robots as usize;
     let bus = Bus::join(bus_config, "orchestrator")?;
     let _services = bus.create_services()?;
+    let sweeper = bus::liveness::Sweeper::start(bus_config)?;
     let mut map_out = bus.publisher::<MapTopic>(SENDER_ORCHESTRATOR)?;
     let mut frames = bus.slice_publisher::<FrameTopic>(SENDER_ORCHESTRATOR)?;
     let reports = bus.subscriber::<ReportTopic>()?;
@@ -314,7 +315,7 @@ pub(crate) fn drive(
             }
         }
         if swarm.child_event() {
-            reap(&bus, swarm, &mut crew, world, tick, &config.restart);
+            reap(&sweeper, swarm, &mut crew, world, tick, &config.restart);
         }
         restart_due(swarm, &program, &mut crew, &mut m)?;
 
@@ -454,7 +455,7 @@ pub(crate) fn drive(
             }
             if now - last_reap >= REAP_SLICE || swarm.child_event() {
                 last_reap = now;
-                if reap(&bus, swarm, &mut crew, world, tick, &config.restart) {
+                if reap(&sweeper, swarm, &mut crew, world, tick, &config.restart) {
                     // The dead are no longer waited for.
                     outstanding = (0..n)
                         .filter(|&i| waited_for(i, &crew) && answered[i] != tick)
@@ -532,7 +533,7 @@ pub(crate) fn drive(
         crew.orphans
             .retain(|o| world.fire(o.fire).is_some_and(|f| f.is_burning()));
         if swarm.child_event() {
-            reap(&bus, swarm, &mut crew, world, tick, &config.restart);
+            reap(&sweeper, swarm, &mut crew, world, tick, &config.restart);
         }
 
         m.sense.record(sensed - tick_start);
@@ -724,7 +725,7 @@ fn restart_due(
 /// orphaned; a dead Analyzer or planner is restarted under the policy. Sweeps the dead nodes'
 /// shared memory. Returns true if anything ended.
 fn reap(
-    bus: &Bus,
+    sweeper: &bus::liveness::Sweeper,
     swarm: &mut Swarm,
     crew: &mut Crew,
     world: &mut World,
@@ -757,12 +758,9 @@ fn reap(
             Role::Orchestrator => {}
         }
     }
-    // Stale shared memory of the dead goes now (and their peers' listeners hear of it).
-    match bus::liveness::sweep_dead_nodes(bus) {
-        Ok(dead) if !dead.is_empty() => tracing::info!(nodes = dead.len(), "dead nodes cleaned up"),
-        Ok(_) => {}
-        Err(e) => tracing::warn!(error = %e, "dead-node sweep failed"),
-    }
+    // Stale shared memory of the dead goes (and their peers hear of it) on the sweeper's
+    // thread: a sweep takes tens of milliseconds and must not stall the tick.
+    sweeper.request();
     true
 }
 

@@ -153,6 +153,9 @@ struct RunArgs {
     /// report. Receivers must reject and count it and keep running. Repeatable.
     #[arg(long = "corrupt", value_name = "KIND@TICK")]
     corruptions: Vec<Corrupt>,
+    /// Ticks `FROM..TO` in which `--chaos` kills [default: the middle 80 % of the run].
+    #[arg(long, value_name = "FROM..TO")]
+    chaos_window: Option<String>,
     /// SIGKILL this fraction of the robots at seeded random ticks.
     #[arg(long, value_name = "FRACTION")]
     chaos: Option<f64>,
@@ -278,17 +281,17 @@ fn main() -> anyhow::Result<ExitCode> {
                 .map(|()| ExitCode::SUCCESS)
         }
         Command::Robot(args) => {
-            bus::logging::init("warn");
+            bus::logging::init(bus::logging::CHILD_DEFAULT);
             child_exit(
                 robot_proc::process::run(&args).with_context(|| format!("robot {}", args.id)),
             )
         }
         Command::Analyzer(args) => {
-            bus::logging::init("warn");
+            bus::logging::init(bus::logging::CHILD_DEFAULT);
             child_exit(analyzer_proc::process::run(&args).context("analyzer"))
         }
         Command::Planner(args) => {
-            bus::logging::init("warn");
+            bus::logging::init(bus::logging::CHILD_DEFAULT);
             child_exit(planner_proc::process::run(&args).context("planner"))
         }
     }
@@ -308,12 +311,11 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         if !(0.0..=1.0).contains(&fraction) {
             bail!("--chaos must be a fraction in [0, 1], got {fraction}");
         }
-        faults = faults.with_chaos(
-            fraction,
-            scenario.fleet().count,
-            scenario.ticks(),
-            scenario.seed(),
-        );
+        let window = match &args.chaos_window {
+            Some(w) => parse_window(w, scenario.ticks())?,
+            None => FaultPlan::chaos_window(scenario.ticks()),
+        };
+        faults = faults.with_chaos(fraction, scenario.fleet().count, window, scenario.seed());
     }
     faults
         .check(
@@ -410,4 +412,21 @@ fn compare(args: CompareArgs) -> anyhow::Result<()> {
     print!("{}", orchestrator::compare::table(&comparison));
     println!("results in {}", out_dir.display());
     Ok(())
+}
+
+/// `FROM..TO` as a tick range inside a run of `ticks`.
+fn parse_window(text: &str, ticks: u32) -> anyhow::Result<std::ops::Range<u32>> {
+    let (from, to) = text
+        .split_once("..")
+        .ok_or_else(|| anyhow::anyhow!("--chaos-window `{text}`: expected FROM..TO"))?;
+    let from: u32 = from
+        .parse()
+        .with_context(|| format!("--chaos-window `{text}`: FROM"))?;
+    let to: u32 = to
+        .parse()
+        .with_context(|| format!("--chaos-window `{text}`: TO"))?;
+    if from >= to || to > ticks {
+        bail!("--chaos-window `{text}`: needs FROM < TO <= {ticks} (the run's ticks)");
+    }
+    Ok(from..to)
 }

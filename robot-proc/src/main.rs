@@ -12,7 +12,7 @@ struct Cli {
 }
 
 fn main() -> anyhow::Result<std::process::ExitCode> {
-    bus::logging::init("warn");
+    bus::logging::init(bus::logging::CHILD_DEFAULT);
     let cli = Cli::parse();
     let ending =
         robot_proc::process::run(&cli.robot).with_context(|| format!("robot {}", cli.robot.id))?;
