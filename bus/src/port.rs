@@ -226,14 +226,15 @@ impl<T: SliceTopic> SlicePublisher<T> {
                 max: self.max_len,
             });
         }
-        let mut sample = self
+        let sample = self
             .port
             .loan_slice_uninit(len)
             .map_err(|e| io_err("loan", e))?;
+        // Entries first, header last: its send time is when the payload was complete.
+        let mut sample = sample.write_from_fn(entry);
         let mut h = T::Header::default();
         header(&mut h);
         *sample.user_header_mut() = h;
-        let sample = sample.write_from_fn(entry);
         sample.send().map_err(|e| io_err("send", e))?;
         self.herald.announce()
     }

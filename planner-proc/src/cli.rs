@@ -1,5 +1,5 @@
-//! The `planner-proc` command line: `solve` (offline instances) and `bench`. The process mode
-//! (`run`, on the bus) is a later subcommand of the same [`Command`] enum.
+//! The `planner-proc` command line: `solve` (offline instances) and `bench`. The process mode on
+//! the bus is [`crate::process`], started by the orchestrator as `orchestrator planner`.
 
 use crate::instance::{self, Format};
 use crate::solver::{self, Algorithm, Solution, SolveOptions};
