@@ -42,6 +42,12 @@ fn run_with(faults: &[&str]) -> (common::Run, Value) {
     assert_eq!(report["leftovers"]["processes"], 0);
     assert_eq!(report["leftovers"]["shm_files"], 0);
     run.assert_nothing_left();
+    // A killed process cannot remove its own node: the sweeper removed each one in the run.
+    let killed = exits(&report)
+        .iter()
+        .filter(|(_, e)| e == "signal 9")
+        .count();
+    assert_eq!(report["bus"]["dead_nodes_swept"], killed as u64);
     (run, report)
 }
 

@@ -141,15 +141,26 @@ impl Sweeper {
     pub fn cleaned(&self) -> u64 {
         self.cleaned.load(std::sync::atomic::Ordering::Relaxed)
     }
+
+    /// Finishes the sweeps asked for, stops the thread and returns how many dead nodes were
+    /// cleaned up in all.
+    pub fn finish(mut self) -> u64 {
+        self.stop();
+        self.cleaned()
+    }
+
+    fn stop(&mut self) {
+        self.requests.take();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 impl Drop for Sweeper {
     /// Finishes the sweeps asked for, then stops the thread.
     fn drop(&mut self) {
-        self.requests.take();
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
+        self.stop();
     }
 }
 

@@ -43,6 +43,8 @@ pub(crate) struct Measured {
     pub planner_missed: u64,
     pub rejected_here: u64,
     pub dropped_here: u64,
+    /// Dead nodes whose shared memory the sweeper removed.
+    pub dead_nodes_swept: u64,
     pub last_report: Vec<Option<RobotReport>>,
     pub analyzer: Option<AnalyzerStatus>,
     pub epochs: u64,
@@ -602,6 +604,7 @@ pub(crate) fn drive(
     m.rejected_here = ports.iter().map(|s| s.rejected()).sum();
     m.dropped_here = ports.iter().map(|s| s.dropped()).sum();
     m.faults = crew.injected.into_iter().map(|f| f.record).collect();
+    m.dead_nodes_swept = sweeper.finish();
     Ok(m)
 }
 

@@ -96,6 +96,9 @@ pub struct BusHealth {
     pub dropped: u64,
     /// Robot-ticks in which a live robot did not answer within the bound.
     pub missed_ticks: u64,
+    /// Nodes of dead processes whose shared memory the orchestrator's sweeper removed
+    /// (one per process killed; a process that leaves cleanly removes its own).
+    pub dead_nodes_swept: u64,
 }
 
 /// What the run left on the system after cleaning up; both must be zero.

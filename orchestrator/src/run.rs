@@ -432,6 +432,7 @@ fn build_report(
                 + analyzer.map_or(0, |a| a.dropped)
                 + m.planner_dropped,
             missed_ticks: m.missed_ticks,
+            dead_nodes_swept: m.dead_nodes_swept,
         },
         robot_resources,
         faults: m.faults.clone(),

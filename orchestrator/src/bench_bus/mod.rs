@@ -76,6 +76,10 @@ pub enum Transport {
     Uds,
     /// TCP over loopback (TCP_NODELAY).
     Tcp,
+    /// Ping-pong only, spin only: two threads of one process hand the payload over through
+    /// shared memory and an atomic flag, with no transport at all. The floor of any zero-copy
+    /// round trip under the same rule (payload written and read whole on both legs).
+    Memory,
 }
 
 /// How the receiving side waits.
@@ -397,6 +401,7 @@ pub fn run_with(args: &BenchArgs, launcher: &Launcher) -> Result<Vec<Row>, Bench
             (Transport::Iceoryx2, WakeKind::Spin),
             (Transport::Uds, WakeKind::Spin),
             (Transport::Tcp, WakeKind::Spin),
+            (Transport::Memory, WakeKind::Spin),
         ]
         .into_iter()
         .filter(|&(t, w)| picked(t, w))
@@ -499,6 +504,7 @@ impl Row {
             Transport::Iceoryx2 => "iceoryx2",
             Transport::Uds => "uds",
             Transport::Tcp => "tcp",
+            Transport::Memory => "memory",
         }
     }
     fn wake_name(&self) -> &'static str {
@@ -632,6 +638,7 @@ fn pingpong(
     };
     let mut lat = Latencies::new();
     let lost = match transport {
+        Transport::Memory => memory_loop(words, warmup, samples, &mut lat)?,
         Transport::Bus => {
             let bus = Bus::join(&run.config, "bench-ping")?;
             let mut tx = BusSliceTx {
@@ -731,6 +738,86 @@ fn pingpong(
     Ok((lat, lost + peer_lost, left))
 }
 
+fn pingpong_only() -> BenchError {
+    BenchError::Protocol("the memory floor has no peers: it is a ping-pong row only".into())
+}
+
+/// The ping-pong of [`Transport::Memory`]: the same payload work as every other row, between
+/// two spinning threads, with nothing in between.
+fn memory_loop(
+    words: usize,
+    warmup: u64,
+    samples: u64,
+    lat: &mut Latencies,
+) -> Result<u64, BenchError> {
+    use bus::probe::{probe_intact, probe_word};
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+    // The flags hand each leg over, so its lock is never contended (a few ns); it keeps the
+    // payload in plain memory that the compiler may vectorise, as it may the bus's slices.
+    let leg = || Mutex::new(vec![0u64; words]);
+    let (ping, pong) = (leg(), leg());
+    let fill = |leg: &Mutex<Vec<u64>>, round: u64, salt: u64| {
+        let mut buf = leg.lock().unwrap_or_else(|p| p.into_inner());
+        for (i, w) in buf.iter_mut().enumerate() {
+            *w = probe_word(round, i) ^ salt;
+        }
+    };
+    let intact = |leg: &Mutex<Vec<u64>>, round: u64| {
+        let buf = leg.lock().unwrap_or_else(|p| p.into_inner());
+        probe_intact(round, buf.iter().copied())
+    };
+    // A flag holds the round it carries plus one; 0 = nothing yet.
+    let (ping_flag, pong_flag) = (AtomicU64::new(0), AtomicU64::new(0));
+    let broken = AtomicBool::new(false);
+    let rounds = warmup + samples;
+    let spin_until = |flag: &AtomicU64, value: u64| -> bool {
+        let deadline = Instant::now() + ANSWER_PATIENCE;
+        loop {
+            for _ in 0..64 {
+                if flag.load(Ordering::Acquire) == value {
+                    return true;
+                }
+                std::hint::spin_loop();
+            }
+            if broken.load(Ordering::Relaxed) || Instant::now() >= deadline {
+                return false;
+            }
+        }
+    };
+    let mut lost = 0;
+    std::thread::scope(|scope| {
+        scope.spawn(|| {
+            for round in 0..rounds {
+                if !spin_until(&ping_flag, round + 1) {
+                    broken.store(true, Ordering::Relaxed);
+                    return;
+                }
+                // A damaged ping is answered with a damaged pong, so that it counts as lost.
+                let salt = u64::from(!intact(&ping, round));
+                fill(&pong, round, salt);
+                pong_flag.store(round + 1, Ordering::Release);
+            }
+        });
+        for round in 0..rounds {
+            let t0 = Instant::now();
+            fill(&ping, round, 0);
+            ping_flag.store(round + 1, Ordering::Release);
+            let answered = spin_until(&pong_flag, round + 1) && intact(&pong, round);
+            let rtt = t0.elapsed();
+            if !answered {
+                broken.store(true, Ordering::Relaxed);
+                lost += rounds - round;
+                break;
+            }
+            if round >= warmup {
+                lat.record(rtt.as_nanos() as u64);
+            }
+        }
+    });
+    Ok(lost.min(samples))
+}
+
 fn ping_loop(
     tx: &mut dyn Tx,
     rx: &mut dyn Rx,
@@ -800,6 +887,7 @@ fn fanout(
         Ok(())
     };
     let lost = match transport {
+        Transport::Memory => return Err(pingpong_only()),
         Transport::Bus => {
             let bus = Bus::join(&run.config, "bench-fanout")?;
             let mut tx = BusSliceTx {
@@ -959,6 +1047,7 @@ fn fanin(
     };
     let expected = u64::from(n) * messages;
     let received = match transport {
+        Transport::Memory => return Err(pingpong_only()),
         Transport::Bus => {
             let bus = Bus::join(&run.config, "bench-fanin")?;
             let sub = bus.subscriber::<FaninTopic>()?;
@@ -1084,6 +1173,7 @@ pub fn peer(args: &PeerArgs) -> Result<(), BenchError> {
     let spin = args.wake == WakeKind::Spin;
     let ready = || Board::bump(&board.head().ready);
     match (args.role, args.transport) {
+        (_, Transport::Memory) => Err(pingpong_only()),
         (Role::Pong, Transport::Bus) => {
             let bus = Bus::join(&args.bus, "bench-pong")?;
             let sub = bus.slice_subscriber::<PingTopic>()?;
@@ -1344,7 +1434,7 @@ mod tests {
             smoke: true,
         };
         let rows = run_with(&args, &Launcher::test_harness().unwrap()).unwrap();
-        assert_eq!(rows.len(), 4 * 9 + 2 * 5);
+        assert_eq!(rows.len(), 4 * 10 + 2 * 5);
         for r in &rows {
             assert_eq!(r.lost, 0, "{r:?}");
             assert!(r.samples > 0, "{r:?}");
