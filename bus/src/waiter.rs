@@ -28,6 +28,8 @@ pub struct WakeSource {
     bell: Doorbell,
     run: RunBell,
     seen: Cell<u32>,
+    /// Attached to a spinning wait set, which polls the queue and never reads the bell.
+    polled: Cell<bool>,
 }
 
 impl WakeSource {
@@ -39,13 +41,19 @@ impl WakeSource {
             bell,
             run: RunBell::open(config)?,
             seen,
+            polled: Cell::new(false),
         })
     }
 
     /// Called by the subscriber before it takes its samples: every publish rung before this
     /// point is in the queue it is about to read, so it need not wake a later wait.
+    /// A polled source skips it: reading the bell would pull its cache line from the
+    /// publisher at every sample, and the publisher's next ring would pull it back. (If it is
+    /// attached to a sleeping set later, `seen` is old and costs one early return.)
     pub(crate) fn mark_seen(&self) {
-        self.seen.set(self.bell.value());
+        if !self.polled.get() {
+            self.seen.set(self.bell.value());
+        }
     }
 
     /// True if the bell rang at least `rings` times since it was last looked at.
@@ -148,6 +156,9 @@ impl WaitSet {
                 sources.len()
             )));
         }
+        for s in sources {
+            s.wake_source().polled.set(self.mode == WakeMode::Spin);
+        }
         let alarm_seen = Cell::new(sources.first().map_or(0, |s| {
             s.wake_source()
                 .run
@@ -213,6 +224,9 @@ impl Waiter<'_, '_> {
         mut at: impl FnMut(Step),
     ) -> Result<Wake, BusError> {
         let deadline = Instant::now().checked_add(timeout);
+        if self.set.mode == WakeMode::Spin {
+            return self.poll(deadline);
+        }
         let deadline_ts = bell::monotonic_deadline(timeout);
         let mut spun = false;
         loop {
@@ -228,24 +242,11 @@ impl Waiter<'_, '_> {
             if deadline.is_some_and(|d| Instant::now() >= d) {
                 return self.timed_out();
             }
-            match self.set.mode {
-                WakeMode::Spin => {
-                    let polled = bell::spin_until(bell::MAX_SPIN_NS, || self.any_queued());
-                    if matches!(polled, bell::Spun::Hit(_)) {
-                        return Ok(Wake::Ready {
-                            sources: self.queued(),
-                            peer_died: false,
-                        });
-                    }
+            if self.set.mode == WakeMode::Hybrid && !spun {
+                spun = true;
+                if self.spin_once(deadline, rings) {
                     continue;
                 }
-                WakeMode::Hybrid if !spun => {
-                    spun = true;
-                    if self.spin_once(deadline, rings) {
-                        continue;
-                    }
-                }
-                _ => {}
             }
             at(Step::Checked);
             self.register(rings);
@@ -261,6 +262,29 @@ impl Waiter<'_, '_> {
             self.unregister();
             match slept? {
                 Slept::Woken | Slept::TimedOut | Slept::Interrupted => {}
+            }
+        }
+    }
+
+    /// [`WakeMode::Spin`]: polls the queues themselves, never the bells (see
+    /// [`WakeSource::mark_seen`]); signals and the run's alarm between rounds of polling.
+    fn poll(&self, deadline: Option<Instant>) -> Result<Wake, BusError> {
+        loop {
+            if termination::take() {
+                return Ok(Wake::Terminate);
+            }
+            let (sources, peer_died) = self.take_alarm()?;
+            if peer_died {
+                return Ok(Wake::Ready { sources, peer_died });
+            }
+            if let bell::Spun::Hit(_) = bell::spin_until(bell::MAX_SPIN_NS, || self.any_queued()) {
+                return Ok(Wake::Ready {
+                    sources: self.queued(),
+                    peer_died: false,
+                });
+            }
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                return self.timed_out();
             }
         }
     }
@@ -329,22 +353,26 @@ impl Waiter<'_, '_> {
                 sources |= 1 << k;
             }
         }
-        let mut peer_died = false;
-        if self.alarm_changed() {
-            if let Some(first) = self.sources.first() {
-                self.alarm_seen.set(
-                    first
-                        .wake_source()
-                        .run
-                        .word()
-                        .load(std::sync::atomic::Ordering::SeqCst),
-                );
-            }
-            let (dead, died) = self.dead_peers()?;
-            sources |= dead;
-            peer_died = died;
-        }
+        let (dead, peer_died) = self.take_alarm()?;
+        sources |= dead;
         Ok((sources != 0 || peer_died).then_some(Wake::Ready { sources, peer_died }))
+    }
+
+    /// If the run's alarm rang: the sources on which iceoryx2 reported a dead peer.
+    fn take_alarm(&self) -> Result<(u64, bool), BusError> {
+        if !self.alarm_changed() {
+            return Ok((0, false));
+        }
+        if let Some(first) = self.sources.first() {
+            self.alarm_seen.set(
+                first
+                    .wake_source()
+                    .run
+                    .word()
+                    .load(std::sync::atomic::Ordering::SeqCst),
+            );
+        }
+        self.dead_peers()
     }
 
     /// Drains the iceoryx2 listeners, where iceoryx2 reports the peers it cleaned up. Only
@@ -558,6 +586,51 @@ mod tests {
             Wake::Timeout
         );
         assert_eq!(waiter.wait(Duration::ZERO).unwrap(), Wake::Timeout);
+    }
+
+    /// A spinning set finds samples in the queue without looking at the doorbell and times
+    /// out on an empty queue; a sleeping set attached afterwards still wakes for new samples
+    /// (at most one early return for what the spinning set took) and then times out again.
+    #[test]
+    fn a_spinning_waiter_polls_the_queue_and_a_later_sleeper_still_wakes() {
+        let files = Files(BusConfig::unique(&std::env::temp_dir(), 2).unwrap());
+        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let _services = bus.create_services().unwrap();
+        let inbox = bus.subscriber::<ReportTopic>().unwrap();
+        let mut outbox = bus.publisher::<ReportTopic>(1).unwrap();
+        let ready = Wake::Ready {
+            sources: 1,
+            peer_died: false,
+        };
+        let spin = WaitSet::with_mode(WakeMode::Spin).unwrap();
+        let spinner = spin.attach(&[&inbox]).unwrap();
+        assert_eq!(
+            spinner.wait(Duration::from_millis(1)).unwrap(),
+            Wake::Timeout
+        );
+        for _ in 0..3 {
+            outbox.send(report()).unwrap();
+            assert_eq!(spinner.wait(Duration::from_secs(600)).unwrap(), ready);
+            assert_eq!(inbox.drain(|_| {}).unwrap(), 1);
+        }
+        assert_eq!(
+            spinner.wait(Duration::from_millis(1)).unwrap(),
+            Wake::Timeout
+        );
+        drop(spinner);
+
+        let sleep = WaitSet::new().unwrap();
+        let sleeper = sleep.attach(&[&inbox]).unwrap();
+        outbox.send(report()).unwrap();
+        assert_eq!(sleeper.wait(Duration::from_secs(600)).unwrap(), ready);
+        assert_eq!(inbox.drain(|_| {}).unwrap(), 1);
+        assert_eq!(
+            sleeper.wait(Duration::from_millis(1)).unwrap(),
+            Wake::Timeout
+        );
+        outbox.send(report()).unwrap();
+        assert_eq!(sleeper.wait(Duration::from_secs(600)).unwrap(), ready);
+        assert_eq!(inbox.drain(|_| {}).unwrap(), 1);
     }
 
     #[test]
