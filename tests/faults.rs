@@ -92,6 +92,14 @@ fn fault(report: &Value, target: &str) -> Value {
         .unwrap_or_else(|| panic!("no fault on {target}: {:#}", report["faults"]))
 }
 
+/// The lockstep holds the world while a restart comes up: the restarted process is back by
+/// the tick after its death was known, whatever the backoff and the start-up cost in wall time.
+fn restart_took_no_simulated_time(f: &Value) {
+    let detected = f["detected_tick"].as_u64().unwrap();
+    let back = f["recovered_tick"].as_u64().unwrap();
+    assert!(back <= detected + 1, "{f:#}");
+}
+
 #[test]
 fn a_killed_robot_is_detected_and_its_work_reassigned() {
     let (_run, report) = run_with(&["--kill", "robot:4@40"]);
@@ -131,6 +139,7 @@ fn a_killed_analyzer_is_restarted_and_planning_resumes() {
         .as_u64()
         .expect("the Analyzer did not come back");
     assert!(back >= 50);
+    restart_took_no_simulated_time(&f);
     assert_eq!(report["restarts"], 1);
     let analyzers: Vec<String> = exits(&report)
         .into_iter()
@@ -153,6 +162,7 @@ fn a_killed_planner_is_restarted() {
         f["recovered_tick"].as_u64().is_some(),
         "the planner did not come back"
     );
+    restart_took_no_simulated_time(&f);
     assert_eq!(report["restarts"], 1);
     let planners: Vec<String> = exits(&report)
         .into_iter()

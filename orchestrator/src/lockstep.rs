@@ -54,6 +54,8 @@ pub(crate) struct Measured {
     pub control: BTreeMap<u32, u64>,
     pub timeline: Vec<TimelineRow>,
     pub interrupted: bool,
+    /// Wall time the lockstep waited for restarts, outside every tick.
+    pub restart_wait: Duration,
     pub faults: Vec<FaultRecord>,
     pub restarts: u32,
     pub goals_lost: u32,
@@ -98,6 +100,8 @@ struct Crew {
     restarts: BTreeMap<Role, u32>,
     /// Restarts waiting for their backoff.
     due: Vec<(Role, Instant)>,
+    /// Restarted processes that have not said hello yet.
+    starting: Vec<Role>,
     /// Arguments each non-robot role was started with (a restart repeats them).
     args: BTreeMap<Role, (&'static str, Vec<OsString>)>,
     /// The fire each robot works on in the assignment in force.
@@ -106,6 +110,37 @@ struct Crew {
 }
 
 impl Crew {
+    /// A restart is waiting for its backoff or for the new process's hello.
+    fn restarting(&self) -> bool {
+        !self.due.is_empty() || !self.starting.is_empty()
+    }
+
+    /// Takes the hellos on `presence`: a restarted process is back, waited for from the next
+    /// tick. True if one came back (it needs the map again).
+    fn take_hellos(
+        &mut self,
+        presence: &bus::Subscriber<PresenceTopic>,
+        tick: u32,
+    ) -> Result<bool, bus::BusError> {
+        let mut rejoined = false;
+        presence.drain(|p| {
+            let role = match p.role {
+                ROLE_ANALYZER => Role::Analyzer,
+                _ => Role::Planner,
+            };
+            if p.state == PRESENCE_HELLO
+                && let Some(l) = self.liveness_mut(role)
+                && *l == Liveness::Down
+            {
+                *l = Liveness::Up;
+                self.starting.retain(|r| *r != role);
+                self.recovered(role, tick);
+                rejoined = true;
+            }
+        })?;
+        Ok(rejoined)
+    }
+
     fn liveness_mut(&mut self, role: Role) -> Option<&mut Liveness> {
         match role {
             Role::Robot(id) => self.robots.get_mut(id as usize),
@@ -160,6 +195,8 @@ pub(crate) fn drive(
     let waiter = set.attach(&[&reports, &status_in, &assignments, &presence])?;
     let reports_set = WaitSet::new()?;
     let reports_waiter = reports_set.attach(&[&reports])?;
+    let presence_set = WaitSet::new()?;
+    let presence_waiter = presence_set.attach(&[&presence])?;
     let mut corrupter = if config.faults.corruptions.is_empty() {
         None
     } else {
@@ -197,6 +234,7 @@ pub(crate) fn drive(
         injected: Vec::new(),
         restarts: BTreeMap::new(),
         due: Vec::new(),
+        starting: Vec::new(),
         args: BTreeMap::new(),
         assigned: vec![None; n],
         orphans: Vec::new(),
@@ -307,6 +345,38 @@ pub(crate) fn drive(
     let started = Instant::now();
 
     for tick in 0..scenario.ticks() {
+        if config.clock == ClockMode::Lockstep && crew.restarting() {
+            // The world waits for a supervised restart (backoff, start-up, hello). It takes
+            // tens of milliseconds of wall time, far less than one tick of the scenario, but
+            // hundreds of lockstep ticks would pass meanwhile: wall time must not leak into
+            // simulated time. Bounded by the start-up timeout; then the run goes on without it.
+            let since = Instant::now();
+            while crew.restarting() {
+                if since.elapsed() >= config.startup_timeout {
+                    tracing::warn!(
+                        tick,
+                        "a restart did not come up in time; going on without it"
+                    );
+                    crew.starting.clear();
+                    break;
+                }
+                if presence_waiter.wait(REAP_SLICE)? == Wake::Terminate {
+                    m.interrupted = true;
+                    break;
+                }
+                if swarm.child_event() {
+                    reap(&sweeper, swarm, &mut crew, world, tick, &config.restart);
+                }
+                restart_due(swarm, &program, &mut crew, &mut m)?;
+                if crew.take_hellos(&presence, tick)? {
+                    map_out.send(wire::world_map(scenario))?;
+                }
+            }
+            m.restart_wait += since.elapsed();
+            if m.interrupted {
+                break;
+            }
+        }
         let tick_start = Instant::now();
         inject(config, swarm, &mut crew, tick);
         if let Some(c) = corrupter.as_mut() {
@@ -427,23 +497,7 @@ pub(crate) fn drive(
                     crew.recovered(Role::Planner, tick);
                 }
             })?;
-            let mut rejoined = false;
-            presence.drain(|p| {
-                let role = match p.role {
-                    ROLE_ANALYZER => Role::Analyzer,
-                    _ => Role::Planner,
-                };
-                if p.state == PRESENCE_HELLO
-                    && let Some(l) = crew.liveness_mut(role)
-                    && *l == Liveness::Down
-                {
-                    // A restarted process is back; it is waited for from the next tick.
-                    *l = Liveness::Up;
-                    crew.recovered(role, tick);
-                    rejoined = true;
-                }
-            })?;
-            if rejoined {
+            if crew.take_hellos(&presence, tick)? {
                 // The map again, for the newcomer (history reaches a late subscriber only
                 // with the next send); the others already have it and ignore it.
                 map_out.send(wire::world_map(scenario))?;
@@ -717,6 +771,7 @@ fn restart_due(
             continue;
         };
         let pid = swarm.spawn(role, program, sub, args)?;
+        crew.starting.push(role);
         *crew.restarts.entry(role).or_default() += 1;
         m.restarts += 1;
         tracing::info!(%role, pid, "restarted");
@@ -753,6 +808,7 @@ fn reap(
                 }
             }
             Role::Analyzer | Role::Planner => {
+                crew.starting.retain(|r| r != role);
                 let done = crew.restarts.get(role).copied().unwrap_or(0);
                 if let Some(wait) = restart.decide(status.success(), done) {
                     crew.due.push((*role, Instant::now() + wait));

@@ -221,6 +221,9 @@ pub struct Report {
     pub goals_lost: u32,
     /// Analyzer and planner restarts.
     pub restarts: u32,
+    /// Wall time the lockstep held the world still while restarts came up, seconds (outside
+    /// every tick, inside `wall_s`).
+    pub restart_wait_s: f64,
     /// Every child process of the run and how it ended (`exit 0` = left cleanly at the stop).
     pub processes: Vec<ProcessLine>,
     /// Robots alive at the end.

@@ -446,6 +446,7 @@ fn build_report(
             .collect(),
         goals_lost: m.goals_lost,
         restarts: m.restarts,
+        restart_wait_s: m.restart_wait.as_secs_f64(),
         processes: Vec::new(),
         robots_alive: world.active_robots(),
         interrupted: m.interrupted,
