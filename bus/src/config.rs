@@ -120,6 +120,10 @@ impl BusConfig {
         pubsub.max_nodes = ports;
         pubsub.max_publishers = ports;
         pubsub.max_subscribers = ports;
+        // Every robot's report publisher may leave with a sample still queued (at the stop,
+        // or killed); the subscriber keeps such connections until drained. The default 128
+        // overflowed with 1000 robots.
+        pubsub.subscriber_expired_connection_buffer = ports;
         // A blocked publisher stalls the whole swarm; a full queue drops its oldest sample
         // instead, and the receiver counts the gap.
         pubsub.enable_safe_overflow = true;
@@ -247,6 +251,12 @@ mod tests {
         let c = BusConfig::unique(&std::env::temp_dir(), 1000).unwrap();
         let ice = c.iceoryx().unwrap();
         assert!(ice.defaults.publish_subscribe.max_publishers >= 1000);
+        assert!(
+            ice.defaults
+                .publish_subscribe
+                .subscriber_expired_connection_buffer
+                >= 1000
+        );
         assert!(ice.defaults.event.max_listeners >= 1000);
         assert!(ice.defaults.publish_subscribe.enable_safe_overflow);
     }

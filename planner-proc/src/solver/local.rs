@@ -234,6 +234,23 @@ pub(crate) fn reassign_optimally(ev: &mut Evaluator<'_>, robots: &[usize]) -> bo
             }
         }
     }
+    // Without a budget only λ = 0 is tried, and most robots of a large idle set cannot win.
+    let (robots, gains, costs) = if left.is_none() && gcols > 0 && rows > gcols * gcols {
+        let kept = contending_rows(&gains, gcols);
+        let pick = |m: &[f64]| -> Vec<f64> {
+            kept.iter()
+                .flat_map(|&r| m[r * gcols..(r + 1) * gcols].iter().copied())
+                .collect()
+        };
+        (
+            kept.iter().map(|&r| robots[r]).collect::<Vec<_>>(),
+            pick(&gains),
+            pick(&costs),
+        )
+    } else {
+        (robots.to_vec(), gains, costs)
+    };
+    let rows = robots.len();
     // Optimal matching for price λ: (chosen column per row, total gain, total cost).
     let solve = |lambda: f64| -> Option<(Vec<usize>, f64, f64)> {
         let cols = gcols + rows;
@@ -317,6 +334,32 @@ pub(crate) fn reassign_optimally(ev: &mut Evaluator<'_>, robots: &[usize]) -> bo
         ev.set_raw(&before);
         false
     }
+}
+
+/// Rows that can be in a maximum-weight matching of rows to `gcols` columns (each column takes
+/// at most one row, a row at most one column, only positive weights count): each column's
+/// `gcols` best rows. Any other row matched to a column could be swapped for one of that
+/// column's best rows, at least one of which is free because only `gcols - 1` other columns
+/// are matched; so the optimum over these rows is the optimum over all. The Hungarian method is
+/// cubic in the rows: on a thousand idle robots and five goals it took most of a second, on
+/// these at most 25 rows it takes microseconds.
+fn contending_rows(weights: &[f64], gcols: usize) -> Vec<usize> {
+    let rows = weights.len() / gcols.max(1);
+    let mut keep = vec![false; rows];
+    let mut order: Vec<usize> = (0..rows).collect();
+    let take = gcols.min(rows);
+    for c in 0..gcols {
+        let w = |r: usize| weights[r * gcols + c];
+        if take < rows {
+            order.select_nth_unstable_by(take - 1, |&a, &b| w(b).total_cmp(&w(a)));
+        }
+        for &r in &order[..take] {
+            if w(r) > 0.0 {
+                keep[r] = true;
+            }
+        }
+    }
+    (0..rows).filter(|&r| keep[r]).collect()
 }
 
 /// Robots for a budgeted reassignment: one robot per occupied goal, then the idle robots with
@@ -500,5 +543,47 @@ impl Ils {
             self.current_value = self.best_value;
         }
         improved
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::contending_rows;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The best total weight of a matching of `rows` to two columns, by brute force.
+    fn best_two(weights: &[f64], rows: &[usize]) -> f64 {
+        let w = |r: usize, c: usize| weights[r * 2 + c].max(0.0);
+        let mut best = 0.0f64;
+        for &a in rows {
+            best = best.max(w(a, 0)).max(w(a, 1));
+            for &b in rows {
+                if a != b {
+                    best = best.max(w(a, 0) + w(b, 1));
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn pruned_rows_keep_the_optimum() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..500 {
+            let rows = rng.random_range(1..12usize);
+            let weights: Vec<f64> = (0..rows * 2)
+                .map(|_| match rng.random_range(0..4u32) {
+                    0 => f64::NEG_INFINITY,
+                    1 => 0.5, // ties
+                    _ => rng.random_range(-0.2..1.0),
+                })
+                .collect();
+            let all: Vec<usize> = (0..rows).collect();
+            let kept = contending_rows(&weights, 2);
+            assert!(kept.len() <= 4);
+            assert_eq!(best_two(&weights, &kept), best_two(&weights, &all));
+        }
     }
 }
