@@ -99,3 +99,35 @@ fn another_seed_gives_another_run() {
     assert_ne!(a.read("timeline.csv"), c.read("timeline.csv"));
     c.assert_nothing_left();
 }
+
+/// The realtime clock: ticks start every `dt` of wall time (0.5 s here), robots late for a
+/// tick keep their last command. Only what does not depend on timing is asserted.
+#[test]
+fn the_realtime_clock_runs_its_ticks_and_leaves_nothing() {
+    let small = scenario("small.toml");
+    let run = orchestrator(
+        &[
+            "run",
+            "--scenario",
+            small.to_str().unwrap(),
+            "--robots",
+            "20",
+            "--ticks",
+            "8",
+            "--clock",
+            "realtime",
+            "--quiet",
+        ],
+        LIMIT,
+    );
+    assert!(run.status().success(), "{}", run.stderr());
+    let report = run.report();
+    assert_eq!(report["clock"], "realtime");
+    assert_eq!(report["ticks"], 8);
+    assert_eq!(report["robots_alive"], 20);
+    assert_eq!(report["bus"]["rejected"], 0);
+    assert_eq!(run.read("timeline.csv").lines().count(), 1 + 8);
+    // Paced by the scenario's dt, not as fast as the processes answer.
+    assert!(report["wall_s"].as_f64().unwrap() >= 8.0 * 0.5 * 0.9);
+    run.assert_nothing_left();
+}
