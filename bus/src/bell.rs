@@ -23,18 +23,14 @@
 //! process-local word that the SIGTERM/SIGINT handler of this module bumps, so a termination
 //! request that arrives between the last check and the sleep still ends the sleep.
 
-use std::fs::OpenOptions;
-use std::os::fd::AsRawFd;
-use std::os::unix::fs::OpenOptionsExt;
 use std::path::PathBuf;
-use std::ptr::NonNull;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::time::Instant;
 
+use crate::shm::{SharedFile, SharedWords};
 use crate::{BusConfig, BusError};
 
 const SHM_DIR: &str = "/dev/shm";
-const PAGE: usize = 4096;
 
 /// The words of one doorbell page. A fresh (all-zero) file is a valid state, so processes that
 /// open the same bell at once need no initialisation handshake.
@@ -52,55 +48,54 @@ struct Words {
     users: AtomicU32,
 }
 
+// SAFETY: atomics and plain padding only; all zeros is the fresh state.
+unsafe impl SharedWords for Words {}
+
 const RETIRED: u32 = 1 << 31;
 /// Attempts to join a page that is being retired before giving up; the retiring process
 /// unlinks it a few instructions after marking it.
 const JOIN_ATTEMPTS: u32 = 10_000;
 
 /// One mapped doorbell page.
-#[derive(Debug)]
-struct Page {
-    words: NonNull<Words>,
-    path: PathBuf,
+/// Joins a page as one more user, unless its last user retired it.
+fn join(words: &Words) -> bool {
+    let users = &words.users;
+    let mut now = users.load(Ordering::SeqCst);
+    loop {
+        if now & RETIRED != 0 {
+            return false;
+        }
+        match users.compare_exchange_weak(now, now + 1, Ordering::SeqCst, Ordering::SeqCst) {
+            Ok(_) => return true,
+            Err(seen) => now = seen,
+        }
+    }
 }
 
-// SAFETY: the page holds only atomics in shared memory; every access goes through them.
-unsafe impl Send for Page {}
-// SAFETY: as above.
-unsafe impl Sync for Page {}
+#[derive(Debug)]
+struct Page {
+    file: SharedFile<Words>,
+    path: PathBuf,
+}
 
 impl Page {
     fn open(path: PathBuf) -> Result<Self, BusError> {
         for _ in 0..JOIN_ATTEMPTS {
-            let page = Self::map(path.clone())?;
-            if page.join() {
-                return Ok(page);
+            let file = SharedFile::<Words>::open(&path).map_err(|e| BusError::Setup {
+                what: format!("open doorbell `{}`", path.display()),
+                detail: e.to_string(),
+            })?;
+            if join(file.get()) {
+                return Ok(Self { file, path });
             }
             // Retired: unmap without leaving (we never joined) and open the fresh file.
-            let words = page.words;
-            std::mem::forget(page);
-            // SAFETY: unmapping the page mapped just above; nothing borrows it.
-            unsafe { libc::munmap(words.as_ptr().cast(), PAGE) };
+            drop(file);
             std::thread::yield_now();
         }
         Err(BusError::Setup {
             what: format!("open doorbell `{}`", path.display()),
             detail: "the file stays retired (its last user died while removing it?)".into(),
         })
-    }
-
-    fn join(&self) -> bool {
-        let users = &self.words().users;
-        let mut now = users.load(Ordering::SeqCst);
-        loop {
-            if now & RETIRED != 0 {
-                return false;
-            }
-            match users.compare_exchange_weak(now, now + 1, Ordering::SeqCst, Ordering::SeqCst) {
-                Ok(_) => return true,
-                Err(seen) => now = seen,
-            }
-        }
     }
 
     /// Leaves the page; true if this was the last user, who then removes the file.
@@ -118,43 +113,6 @@ impl Page {
                 Err(seen) => now = seen,
             }
         }
-    }
-
-    fn map(path: PathBuf) -> Result<Self, BusError> {
-        let fail = |source: std::io::Error| BusError::Setup {
-            what: format!("open doorbell `{}`", path.display()),
-            detail: source.to_string(),
-        };
-        let file = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .mode(0o600)
-            .open(&path)
-            .map_err(fail)?;
-        // Growing a new file to one page zero-fills it; a page that exists keeps its words.
-        if file.metadata().map_err(fail)?.len() < PAGE as u64 {
-            file.set_len(PAGE as u64).map_err(fail)?;
-        }
-        // SAFETY: mapping one page of a file opened read-write; the result is checked. The
-        // mapping outlives the descriptor, which is closed when `file` drops.
-        let ptr = unsafe {
-            libc::mmap(
-                std::ptr::null_mut(),
-                PAGE,
-                libc::PROT_READ | libc::PROT_WRITE,
-                libc::MAP_SHARED,
-                file.as_raw_fd(),
-                0,
-            )
-        };
-        if ptr == libc::MAP_FAILED {
-            return Err(fail(std::io::Error::last_os_error()));
-        }
-        let words = NonNull::new(ptr.cast::<Words>())
-            .ok_or_else(|| fail(std::io::Error::other("mmap returned null")))?;
-        Ok(Self { words, path })
     }
 
     fn ring(&self) {
@@ -189,9 +147,7 @@ impl Page {
     }
 
     fn words(&self) -> &Words {
-        // SAFETY: the page is mapped for the lifetime of `self`, is page-aligned, and `Words`
-        // (atomics only, all bit patterns valid) fits in it.
-        unsafe { self.words.as_ref() }
+        self.file.get()
     }
 }
 
@@ -202,8 +158,7 @@ impl Drop for Page {
             // until now, so openers found it (and moved on) instead of creating one.
             let _ = std::fs::remove_file(&self.path);
         }
-        // SAFETY: unmapping the page this struct mapped; nothing borrows it any more.
-        unsafe { libc::munmap(self.words.as_ptr().cast(), PAGE) };
+        // The mapping goes with `file`.
     }
 }
 
@@ -730,10 +685,10 @@ mod tests {
         a.ring();
         // The interleaving where an opener maps the file just before its last user retires
         // it: the opener must not join the retired page.
-        let late = Page::map(a.path().to_path_buf()).unwrap();
+        let late = SharedFile::<Words>::open(a.path()).unwrap();
         drop(a);
-        assert!(!late.join());
-        std::mem::forget(late);
+        assert!(!join(late.get()));
+        drop(late);
         let fresh = Doorbell::open(&files.0, "frame").unwrap();
         assert_eq!(fresh.value(), 0);
     }

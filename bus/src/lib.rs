@@ -14,6 +14,7 @@ pub mod logging;
 pub mod messages;
 pub mod port;
 pub mod probe;
+pub mod shm;
 pub mod topics;
 pub mod validate;
 pub mod waiter;

@@ -2,15 +2,12 @@
 //! that they are ready, acknowledge fan-out rounds, write down when they had a sample and
 //! what they lost. One shared-memory file named with the run's prefix, so purge removes it.
 
-use std::fs::OpenOptions;
-use std::os::fd::AsRawFd;
-use std::os::unix::fs::OpenOptionsExt;
 use std::path::PathBuf;
-use std::ptr::NonNull;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use bus::BusConfig;
+use bus::shm::{SharedFile, SharedWords};
 
 use super::BenchError;
 
@@ -49,21 +46,14 @@ struct Layout {
     slots: [Slot; MAX_PEERS],
 }
 
-const SIZE: usize = std::mem::size_of::<Layout>().next_multiple_of(4096);
+// SAFETY: atomics and plain padding only; all zeros is the fresh state.
+unsafe impl SharedWords for Layout {}
 
 /// The mapped board.
+#[derive(Debug)]
 pub(crate) struct Board {
-    layout: NonNull<Layout>,
+    file: SharedFile<Layout>,
 }
-
-impl std::fmt::Debug for Board {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Board").finish_non_exhaustive()
-    }
-}
-
-// SAFETY: the board holds only atomics in shared memory.
-unsafe impl Send for Board {}
 
 impl Board {
     /// Opens (creating) the board of the run of `config`.
@@ -73,39 +63,12 @@ impl Board {
             what: format!("open bench board {}", path.display()),
             source,
         };
-        let file = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .mode(0o600)
-            .open(&path)
-            .map_err(io)?;
-        if file.metadata().map_err(io)?.len() < SIZE as u64 {
-            file.set_len(SIZE as u64).map_err(io)?;
-        }
-        // SAFETY: mapping a file opened read-write, of at least SIZE bytes; checked below.
-        let ptr = unsafe {
-            libc::mmap(
-                std::ptr::null_mut(),
-                SIZE,
-                libc::PROT_READ | libc::PROT_WRITE,
-                libc::MAP_SHARED,
-                file.as_raw_fd(),
-                0,
-            )
-        };
-        if ptr == libc::MAP_FAILED {
-            return Err(io(std::io::Error::last_os_error()));
-        }
-        let layout = NonNull::new(ptr.cast::<Layout>())
-            .ok_or_else(|| io(std::io::Error::other("mmap returned null")))?;
-        Ok(Self { layout })
+        let file = SharedFile::open(&path).map_err(io)?;
+        Ok(Self { file })
     }
 
     fn layout(&self) -> &Layout {
-        // SAFETY: mapped for the lifetime of self, page-aligned, atomics only (zero is valid).
-        unsafe { self.layout.as_ref() }
+        self.file.get()
     }
 
     pub(crate) fn head(&self) -> &Head {
@@ -119,13 +82,13 @@ impl Board {
     /// Adds one to `word` and wakes its waiters.
     pub(crate) fn bump(word: &AtomicU32) {
         word.fetch_add(1, Ordering::SeqCst);
-        futex_wake(word);
+        bus::shm::wake(word);
     }
 
     /// Sets `word` to `value` and wakes its waiters.
     pub(crate) fn set(word: &AtomicU32, value: u32) {
         word.store(value, Ordering::SeqCst);
-        futex_wake(word);
+        bus::shm::wake(word);
     }
 
     /// Sleeps until `word >= target` or `timeout` passes; returns the last value seen.
@@ -137,44 +100,7 @@ impl Board {
             if now >= target || left.is_zero() {
                 return now;
             }
-            futex_wait(word, now, left);
+            bus::shm::wait(word, now, left);
         }
-    }
-}
-
-impl Drop for Board {
-    fn drop(&mut self) {
-        // SAFETY: unmapping what `open` mapped.
-        unsafe { libc::munmap(self.layout.as_ptr().cast(), SIZE) };
-    }
-}
-
-fn futex_wake(word: &AtomicU32) {
-    // SAFETY: FUTEX_WAKE on the address of a live, aligned u32.
-    unsafe {
-        libc::syscall(
-            libc::SYS_futex,
-            word.as_ptr(),
-            libc::FUTEX_WAKE,
-            i32::MAX,
-            std::ptr::null::<libc::timespec>(),
-        );
-    }
-}
-
-fn futex_wait(word: &AtomicU32, expected: u32, timeout: Duration) {
-    let ts = libc::timespec {
-        tv_sec: timeout.as_secs() as libc::time_t,
-        tv_nsec: timeout.subsec_nanos() as libc::c_long,
-    };
-    // SAFETY: FUTEX_WAIT on a live, aligned u32 with a valid relative timeout.
-    unsafe {
-        libc::syscall(
-            libc::SYS_futex,
-            word.as_ptr(),
-            libc::FUTEX_WAIT,
-            expected,
-            &ts as *const libc::timespec,
-        );
     }
 }
