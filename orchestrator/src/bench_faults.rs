@@ -206,18 +206,23 @@ pub fn capacity_lost(faults: &[FaultRecord], robots: u32, ticks: u32) -> f64 {
     if robots == 0 || ticks == 0 {
         return 0.0;
     }
-    let mut first_kill: Vec<(u32, u32)> = Vec::new();
-    for (id, tick) in robot_losses(faults) {
-        match first_kill.iter_mut().find(|(r, _)| *r == id) {
-            Some((_, t)) => *t = (*t).min(tick),
-            None => first_kill.push((id, tick)),
-        }
-    }
-    let lost: u64 = first_kill
+    let lost: u64 = first_kills(faults)
         .iter()
         .map(|(_, tick)| u64::from(ticks.saturating_sub(*tick)))
         .sum();
     lost as f64 / (u64::from(robots) * u64::from(ticks)) as f64
+}
+
+/// Each robot whose process was ended, with the tick of its first such fault.
+fn first_kills(faults: &[FaultRecord]) -> Vec<(u32, u32)> {
+    let mut first: Vec<(u32, u32)> = Vec::new();
+    for (id, tick) in robot_losses(faults) {
+        match first.iter_mut().find(|(r, _)| *r == id) {
+            Some((_, t)) => *t = (*t).min(tick),
+            None => first.push((id, tick)),
+        }
+    }
+    first
 }
 
 /// Per tick of a run of `ticks`, whether a fire burned: some threat appeared at or before it
@@ -246,14 +251,7 @@ pub fn capacity_lost_while_burning(faults: &[FaultRecord], robots: u32, busy: &[
     if robots == 0 || busy_ticks == 0 {
         return 0.0;
     }
-    let mut first_kill: Vec<(u32, u32)> = Vec::new();
-    for (id, tick) in robot_losses(faults) {
-        match first_kill.iter_mut().find(|(r, _)| *r == id) {
-            Some((_, t)) => *t = (*t).min(tick),
-            None => first_kill.push((id, tick)),
-        }
-    }
-    let lost: u64 = first_kill
+    let lost: u64 = first_kills(faults)
         .iter()
         .map(|(_, tick)| busy.iter().skip(*tick as usize).filter(|b| **b).count() as u64)
         .sum();

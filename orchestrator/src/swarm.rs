@@ -129,31 +129,7 @@ impl Swarm {
     ) -> Result<u32, SwarmError> {
         let mut cmd = Command::new(&program.exe);
         cmd.arg(subcommand).args(args).args(&program.common_args);
-        cmd.stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit());
-        let parent = std::process::id();
-        // SAFETY: the closure runs in the forked child before exec and calls only
-        // async-signal-safe functions (close_range, prctl, getppid, _exit).
-        unsafe {
-            cmd.pre_exec(move || {
-                // iceoryx2 opens its files without close-on-exec; a child must not inherit
-                // them (it would keep the parent's ports alive). CLOEXEC rather than close,
-                // so std's own exec-error pipe keeps working.
-                libc::close_range(
-                    3,
-                    libc::c_uint::MAX,
-                    libc::CLOSE_RANGE_CLOEXEC as libc::c_int,
-                );
-                // If the orchestrator dies, its children are told to leave (they exit cleanly
-                // on SIGTERM); a parent that died before this line is caught by the check.
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-                if libc::getppid() as u32 != parent {
-                    libc::_exit(70);
-                }
-                Ok(())
-            });
-        }
+        supervised(&mut cmd);
         let child = cmd.spawn().map_err(|source| SwarmError::Spawn {
             role,
             program: program.exe.display().to_string(),
@@ -351,6 +327,36 @@ pub fn children_of_self() -> usize {
                 .unwrap_or(false)
         })
         .count()
+}
+
+/// Prepares `cmd` to start a child of this process: no stdin or stdout, stderr shared, no
+/// inherited descriptors, and SIGTERM when this process dies.
+pub(crate) fn supervised(cmd: &mut Command) {
+    cmd.stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit());
+    let parent = std::process::id();
+    // SAFETY: the closure runs in the forked child before exec and calls only
+    // async-signal-safe functions (close_range, prctl, getppid, _exit).
+    unsafe {
+        cmd.pre_exec(move || {
+            // iceoryx2 opens its files without close-on-exec; a child must not inherit them
+            // (it would keep the parent's ports alive). CLOEXEC rather than close, so std's
+            // own exec-error pipe keeps working.
+            libc::close_range(
+                3,
+                libc::c_uint::MAX,
+                libc::CLOSE_RANGE_CLOEXEC as libc::c_int,
+            );
+            // If the parent dies, its children are told to leave (they exit cleanly on
+            // SIGTERM); a parent that died before this line is caught by the check.
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            if libc::getppid() as u32 != parent {
+                libc::_exit(70);
+            }
+            Ok(())
+        });
+    }
 }
 
 #[cfg(test)]

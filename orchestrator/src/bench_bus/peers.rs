@@ -1,9 +1,8 @@
 //! The bench's peer processes: spawned from this executable, never left behind (killed and
 //! reaped on drop), and their exits checked.
 
-use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use super::{BenchError, RowRun};
@@ -77,28 +76,7 @@ impl Peers {
     /// Starts a peer with `args`.
     pub(crate) fn spawn(&mut self, args: &[String]) -> Result<(), BenchError> {
         let mut cmd = self.launcher.command(args);
-        cmd.stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit());
-        let parent = std::process::id();
-        // SAFETY: the closure runs in the forked child before exec and calls only
-        // async-signal-safe functions (close_range, prctl, getppid, _exit).
-        unsafe {
-            cmd.pre_exec(move || {
-                // iceoryx2 opens its files without close-on-exec: the peer must not inherit
-                // the bench parent's ports.
-                libc::close_range(
-                    3,
-                    libc::c_uint::MAX,
-                    libc::CLOSE_RANGE_CLOEXEC as libc::c_int,
-                );
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-                if libc::getppid() as u32 != parent {
-                    libc::_exit(70);
-                }
-                Ok(())
-            });
-        }
+        crate::swarm::supervised(&mut cmd);
         let child = cmd.spawn().map_err(|source| BenchError::Io {
             what: format!("start {} bench-peer", self.launcher.exe.display()),
             source,
