@@ -4,26 +4,49 @@
 //! Nothing outside this crate talks to iceoryx2 directly. A process joins a run's bus with
 //! [`Bus::join`] from a [`BusConfig`] that the orchestrator hands to it, opens typed ports for
 //! the [`topics`] it needs, and sleeps in a [`WaitSet`] until one of them has data.
+//!
+//! The modules, from the bottom up; each uses only modules above it in this list (the bus's
+//! test `module_graph` checks it):
+//! - [`error`], [`clock`], [`validate`] (the checks, and the [`Limits`] they check against),
+//!   [`messages`] (every wire type and its check);
+//! - `futex` (every futex system call), `termination` (the SIGTERM/SIGINT handler), `spin`
+//!   (the hybrid wait's spinning budget), [`shm`] (shared files of atomics);
+//! - [`config`] (a run's iceoryx2 configuration), [`topics`] (what each topic carries and its
+//!   limits), [`bell`] (the doorbells), `services` (a topic's iceoryx2 services);
+//! - [`waiter`] (the wait set), [`port`] (typed publishers and subscribers), [`node`] (a
+//!   process's membership in a run: [`Bus`]), [`liveness`] (dead-node sweeps, what a run left,
+//!   clean-up), [`logging`].
+//!
+//! [`bench`] is not part of the runtime: the bus benchmark's probe topics and its raw-iceoryx2
+//! baseline, which the orchestrator's `bench-bus` uses.
 
-pub mod baseline;
 pub mod bell;
+pub mod bench;
 pub mod clock;
 pub mod config;
+pub mod error;
+mod futex;
 pub mod liveness;
 pub mod logging;
 pub mod messages;
+pub mod node;
 pub mod port;
-pub mod probe;
+mod services;
 pub mod shm;
+mod spin;
+mod termination;
 pub mod topics;
 pub mod validate;
 pub mod waiter;
 
-pub use config::{Bus, BusConfig};
+pub use config::BusConfig;
+pub use error::BusError;
 pub use messages::*;
+pub use node::Bus;
 pub use port::{Publisher, SlicePublisher, SliceSubscriber, SliceView, Subscriber};
+pub use services::ServiceHandles;
 pub use topics::{MessageTopic, SliceTopic};
-pub use validate::{ReceiveStats, Rejection, Validate};
+pub use validate::{Limits, ReceiveStats, Rejection, Validate};
 pub use waiter::{WaitSet, Waiter, Wake, WakeMode, WakeSource, Wakeup};
 
 /// How a process of a run ended, when it ended without an error.
@@ -43,62 +66,5 @@ impl Ending {
             Ending::Stopped => 0,
             Ending::Terminated => 128 + 15,
         }
-    }
-}
-
-/// Everything that can go wrong on the bus. iceoryx2's own errors are kept as text: their types
-/// differ per call and none of them is actionable beyond "which call failed, and why".
-#[derive(Debug, thiserror::Error)]
-pub enum BusError {
-    /// The bus configuration is unusable.
-    #[error("bus configuration: {0}")]
-    Config(String),
-    /// Creating the node, a service or a port failed.
-    #[error("cannot {what}: {detail}")]
-    Setup {
-        /// What was being set up, e.g. "open service `swarm/run/frame`".
-        what: String,
-        /// iceoryx2's reason.
-        detail: String,
-    },
-    /// Sending, receiving or waiting failed.
-    #[error("{what} failed: {detail}")]
-    Io {
-        /// The operation.
-        what: &'static str,
-        /// iceoryx2's reason.
-        detail: String,
-    },
-    /// A slice message longer than its topic allows.
-    #[error("topic `{topic}` carries at most {max} entries, {len} requested")]
-    TooLong {
-        /// Topic name.
-        topic: &'static str,
-        /// Requested entries.
-        len: usize,
-        /// Allowed entries.
-        max: usize,
-    },
-    /// Removing a run's leftovers failed.
-    #[error("cleaning up {path}: {source}")]
-    Cleanup {
-        /// What was being removed.
-        path: String,
-        /// Why not.
-        source: std::io::Error,
-    },
-}
-
-pub(crate) fn setup_err(what: impl Into<String>, detail: impl std::fmt::Debug) -> BusError {
-    BusError::Setup {
-        what: what.into(),
-        detail: format!("{detail:?}"),
-    }
-}
-
-pub(crate) fn io_err(what: &'static str, detail: impl std::fmt::Debug) -> BusError {
-    BusError::Io {
-        what,
-        detail: format!("{detail:?}"),
     }
 }

@@ -3,14 +3,20 @@
 //! iceoryx2 sees a killed process as `Dead` within about a millisecond, but nobody is told
 //! until someone sweeps: [`sweep_dead_nodes`] removes the stale resources and makes iceoryx2
 //! wake the listeners of the affected services with [`crate::topics::EVENT_PEER_DIED`].
+//! [`leftovers`] says what a run left (processes, `/dev/shm` files, root directories),
+//! [`purge`] removes its files, and a [`RunGuard`] does both when it goes out of scope.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
-use crate::{Bus, BusConfig, BusError, io_err};
+use crate::bell;
+use crate::config::{BusConfig, PREFIX_HEAD, ROOT_HEAD};
+use crate::error::{BusError, io_err, setup_err};
+use crate::node::Bus;
+use crate::shm::SHM_DIR;
 
 /// A node found on the bus.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -82,7 +88,7 @@ fn sweep(
     .map_err(|e| io_err("list nodes", e))?;
     if !dead.is_empty() {
         // Sleepers on the run's doorbells learn of it now, not at their next timeout.
-        crate::bell::announce_peer_death(config)?;
+        bell::announce_peer_death(config)?;
     }
     Ok(dead)
 }
@@ -122,7 +128,7 @@ impl Sweeper {
                     }
                 }
             })
-            .map_err(|e| crate::setup_err("start the dead-node sweeper", e))?;
+            .map_err(|e| setup_err("start the dead-node sweeper", e))?;
         Ok(Self {
             requests: Some(tx),
             thread: Some(thread),
@@ -164,26 +170,105 @@ impl Drop for Sweeper {
     }
 }
 
+/// The runs a look at the system covers.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RunScope {
+    /// One run.
+    Run(BusConfig),
+    /// Every run that the orchestrator with process id `pid` made under `base` with
+    /// [`BusConfig::unique`]: what a test knows of the orchestrator it started.
+    Owner {
+        /// The orchestrator's process id.
+        pid: u32,
+        /// The directory its runs' roots were made in (its temp directory).
+        base: PathBuf,
+    },
+}
+
+impl From<&BusConfig> for RunScope {
+    fn from(config: &BusConfig) -> Self {
+        RunScope::Run(config.clone())
+    }
+}
+
+impl RunScope {
+    /// Every run of the orchestrator `pid` under `base`.
+    pub fn owner(pid: u32, base: &Path) -> Self {
+        RunScope::Owner {
+            pid,
+            base: base.to_path_buf(),
+        }
+    }
+
+    /// How the `/dev/shm` files of the scope begin; the processes carry it on their command
+    /// line too (as `--bus-prefix`, see [`BusConfig::to_args`]).
+    fn prefix(&self) -> Result<String, BusError> {
+        match self {
+            RunScope::Run(config) => {
+                // An empty prefix would take every file of /dev/shm for the run's.
+                config.check()?;
+                Ok(config.prefix.clone())
+            }
+            RunScope::Owner { pid, .. } => Ok(format!("{PREFIX_HEAD}{pid}_")),
+        }
+    }
+
+    /// The root directories of the scope that exist.
+    fn roots(&self) -> Vec<PathBuf> {
+        match self {
+            RunScope::Run(config) => {
+                let root = config.root.clone();
+                if root.exists() {
+                    vec![root]
+                } else {
+                    Vec::new()
+                }
+            }
+            RunScope::Owner { pid, base } => {
+                let head = format!("{ROOT_HEAD}{pid}_");
+                let mut roots: Vec<PathBuf> = std::fs::read_dir(base)
+                    .map(|d| {
+                        d.flatten()
+                            .filter(|e| e.file_name().to_string_lossy().starts_with(&head))
+                            .map(|e| e.path())
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                roots.sort();
+                roots
+            }
+        }
+    }
+}
+
 /// What of a run is still on the system.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Leftovers {
+    /// Processes of the run still there: those whose command line carries its prefix (every
+    /// child of a run gets it as `--bus-prefix`).
+    pub processes: Vec<u32>,
     /// Files in `/dev/shm` with the run's prefix.
     pub shm_files: Vec<String>,
-    /// The run's root directory still exists.
-    pub root_exists: bool,
+    /// The run's root directories that still exist.
+    pub roots: Vec<PathBuf>,
 }
 
 impl Leftovers {
     /// True if nothing is left.
     pub fn is_empty(&self) -> bool {
-        self.shm_files.is_empty() && !self.root_exists
+        self.processes.is_empty() && self.shm_files.is_empty() && self.roots.is_empty()
     }
 }
 
-const SHM_DIR: &str = "/dev/shm";
+/// What of the runs in `scope` (one run's [`BusConfig`], or [`RunScope::owner`]) is still on
+/// the system: processes, `/dev/shm` files and root directories. The one check of "did this
+/// run leave anything", for the runtime's report and for every test alike.
+pub fn leftovers(scope: impl Into<RunScope>) -> Result<Leftovers, BusError> {
+    find(&scope.into())
+}
 
-/// Looks for files of the run described by `config`.
-pub fn leftovers(config: &BusConfig) -> Result<Leftovers, BusError> {
+fn find(scope: &RunScope) -> Result<Leftovers, BusError> {
+    let prefix = scope.prefix()?;
     let mut shm_files = Vec::new();
     let entries = std::fs::read_dir(SHM_DIR).map_err(|source| BusError::Cleanup {
         path: SHM_DIR.into(),
@@ -191,23 +276,51 @@ pub fn leftovers(config: &BusConfig) -> Result<Leftovers, BusError> {
     })?;
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
-        if name.starts_with(&config.prefix) {
+        if name.starts_with(&prefix) {
             shm_files.push(name);
         }
     }
     shm_files.sort();
     Ok(Leftovers {
+        processes: processes_carrying(&prefix),
         shm_files,
-        root_exists: config.root.exists(),
+        roots: scope.roots(),
     })
 }
 
-/// Removes every file of the run: its `/dev/shm` files (iceoryx2 keeps one small global
-/// management file per prefix by design) and its root directory. Call it once no process of
-/// the run is left; returns what was removed.
-pub fn purge(config: &BusConfig) -> Result<Leftovers, BusError> {
-    config.check()?;
-    let found = leftovers(config)?;
+/// Processes with an argument that begins with `prefix`, this one excepted.
+fn processes_carrying(prefix: &str) -> Vec<u32> {
+    let me = std::process::id();
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    let mut found: Vec<u32> = entries
+        .flatten()
+        .filter_map(|e| e.file_name().to_string_lossy().parse::<u32>().ok())
+        .filter(|&pid| pid != me)
+        .filter(|pid| {
+            // Gone meanwhile, or a zombie (empty command line): not a leftover.
+            std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|cmdline| {
+                cmdline
+                    .split(|&b| b == 0)
+                    .any(|arg| arg.starts_with(prefix.as_bytes()))
+            })
+        })
+        .collect();
+    found.sort_unstable();
+    found
+}
+
+/// Removes every file of the runs in `scope`: their `/dev/shm` files (iceoryx2 keeps one small
+/// global management file per prefix by design) and their root directories. Call it once no
+/// process of the run is left (or use a [`RunGuard`], which sees to that); returns what it
+/// found, the processes it did not touch included.
+pub fn purge(scope: impl Into<RunScope>) -> Result<Leftovers, BusError> {
+    remove(&scope.into())
+}
+
+fn remove(scope: &RunScope) -> Result<Leftovers, BusError> {
+    let found = find(scope)?;
     for name in &found.shm_files {
         let path = Path::new(SHM_DIR).join(name);
         match std::fs::remove_file(&path) {
@@ -221,19 +334,90 @@ pub fn purge(config: &BusConfig) -> Result<Leftovers, BusError> {
             }
         }
     }
-    if found.root_exists {
-        match std::fs::remove_dir_all(&config.root) {
+    for root in &found.roots {
+        match std::fs::remove_dir_all(root) {
             Ok(()) => {}
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
             Err(source) => {
                 return Err(BusError::Cleanup {
-                    path: config.root.display().to_string(),
+                    path: root.display().to_string(),
                     source,
                 });
             }
         }
     }
     Ok(found)
+}
+
+/// Leaves nothing of the runs in `scope` behind when dropped, also when its owner panics: kills
+/// their processes that are still there, waits for them to be gone, then removes their files.
+/// The guard of every test that makes a run.
+#[derive(Debug)]
+pub struct RunGuard {
+    scope: RunScope,
+}
+
+impl RunGuard {
+    /// A guard over `scope`: one run's [`BusConfig`], or [`RunScope::owner`].
+    pub fn new(scope: impl Into<RunScope>) -> Self {
+        Self {
+            scope: scope.into(),
+        }
+    }
+
+    /// A new run ([`BusConfig::unique`]) and its guard.
+    pub fn unique(base: &Path, robots: u32) -> Result<(BusConfig, Self), BusError> {
+        let config = BusConfig::unique(base, robots)?;
+        let guard = Self::new(&config);
+        Ok((config, guard))
+    }
+}
+
+/// How long a dropped guard waits for a killed process to be gone: SIGKILL cannot be caught,
+/// so only a process stuck in the kernel takes longer.
+const KILL_PATIENCE: Duration = Duration::from_secs(5);
+
+impl Drop for RunGuard {
+    fn drop(&mut self) {
+        if let Ok(left) = find(&self.scope) {
+            // Processes first: a live process keeps its files and may make new ones.
+            for &pid in &left.processes {
+                kill_and_wait(pid, KILL_PATIENCE);
+            }
+        }
+        if let Err(e) = remove(&self.scope) {
+            tracing::warn!(error = %e, "cannot remove a run's files");
+        }
+    }
+}
+
+/// SIGKILLs `pid` and waits (on a pidfd, so also for processes that are not our children) until
+/// it has exited, at most `patience`.
+fn kill_and_wait(pid: u32, patience: Duration) {
+    let Ok(pid) = libc::pid_t::try_from(pid) else {
+        return;
+    };
+    // SAFETY: pidfd_open takes a pid and flags and returns a new descriptor or -1.
+    let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid, 0) };
+    // SAFETY: killing a process of the guarded run (its command line names the run).
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let Ok(fd) = libc::c_int::try_from(fd) else {
+        return;
+    };
+    if fd < 0 {
+        return;
+    }
+    let mut poll = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ms = libc::c_int::try_from(patience.as_millis()).unwrap_or(libc::c_int::MAX);
+    // SAFETY: one valid pollfd; the descriptor is ours and closed right after.
+    unsafe {
+        libc::poll(&mut poll, 1, ms);
+        libc::close(fd);
+    }
 }
 
 /// What [`purge_stale_runs`] removed.
@@ -272,14 +456,16 @@ pub fn purge_stale_runs(base: &Path) -> Result<StaleRuns, BusError> {
     })?;
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
-        if run_owner(&name, "sw").is_some_and(stale) && std::fs::remove_file(entry.path()).is_ok() {
+        if run_owner(&name, PREFIX_HEAD).is_some_and(stale)
+            && std::fs::remove_file(entry.path()).is_ok()
+        {
             removed.shm_files += 1;
         }
     }
     if let Ok(entries) = std::fs::read_dir(base) {
         for entry in entries.flatten() {
             let name = entry.file_name().to_string_lossy().into_owned();
-            if run_owner(&name, "swarm-bus-").is_some_and(stale)
+            if run_owner(&name, ROOT_HEAD).is_some_and(stale)
                 && std::fs::remove_dir_all(entry.path()).is_ok()
             {
                 removed.roots += 1;
@@ -303,21 +489,103 @@ mod tests {
 
     #[test]
     fn stale_runs_of_dead_owners_are_removed_and_live_ones_kept() {
-        let base = std::env::temp_dir().join(format!("stale-test-{}", std::process::id()));
-        std::fs::create_dir_all(&base).unwrap();
+        let base = tempfile::tempdir().unwrap();
         // A pid far above pid_max cannot be alive.
         let dead = 2_000_000_000;
+        let _files = RunGuard::new(RunScope::owner(dead, base.path()));
         let me = std::process::id();
-        let dead_root = base.join(format!("swarm-bus-{dead}_0_1"));
-        let live_root = base.join(format!("swarm-bus-{me}_0_1"));
+        let dead_root = base.path().join(format!("swarm-bus-{dead}_0_1"));
+        let live_root = base.path().join(format!("swarm-bus-{me}_0_1"));
         std::fs::create_dir_all(&dead_root).unwrap();
         std::fs::create_dir_all(&live_root).unwrap();
         let dead_shm = Path::new(SHM_DIR).join(format!("sw{dead}_0_1_test"));
         std::fs::write(&dead_shm, b"x").unwrap();
-        let removed = purge_stale_runs(&base).unwrap();
+        let removed = purge_stale_runs(base.path()).unwrap();
         assert!(removed.roots >= 1 && removed.shm_files >= 1, "{removed:?}");
         assert!(!dead_root.exists() && !dead_shm.exists());
         assert!(live_root.exists());
-        std::fs::remove_dir_all(&base).unwrap();
+    }
+
+    /// What an orchestrator's runs left, found by its pid: the shm files and roots of all of
+    /// them, and nothing of another orchestrator's.
+    #[test]
+    fn an_owner_scope_finds_and_purges_every_run_of_its_orchestrator() {
+        let base = tempfile::tempdir().unwrap();
+        let (owner, other) = (2_000_000_001u32, 2_000_000_002u32);
+        let _files = [owner, other].map(|pid| RunGuard::new(RunScope::owner(pid, base.path())));
+        for pid in [owner, other] {
+            for run in 0..2 {
+                std::fs::create_dir_all(base.path().join(format!("swarm-bus-{pid}_{run}_9")))
+                    .unwrap();
+                std::fs::write(Path::new(SHM_DIR).join(format!("sw{pid}_{run}_9_x")), b"").unwrap();
+            }
+        }
+        let left = leftovers(RunScope::owner(owner, base.path())).unwrap();
+        assert_eq!(
+            left.shm_files,
+            vec![format!("sw{owner}_0_9_x"), format!("sw{owner}_1_9_x")]
+        );
+        assert_eq!(left.roots.len(), 2, "{left:?}");
+        assert!(left.processes.is_empty());
+        let removed = purge(RunScope::owner(owner, base.path())).unwrap();
+        assert_eq!(removed, left);
+        assert!(
+            leftovers(RunScope::owner(owner, base.path()))
+                .unwrap()
+                .is_empty()
+        );
+        let kept = leftovers(RunScope::owner(other, base.path())).unwrap();
+        assert_eq!((kept.shm_files.len(), kept.roots.len()), (2, 2));
+    }
+
+    /// A process that carries the run's prefix on its command line (as every child of a run
+    /// does) is a leftover until the guard is dropped; then it is killed and the run's files
+    /// are gone.
+    #[test]
+    fn a_dropped_guard_kills_the_runs_processes_and_removes_its_files() {
+        use std::io::BufRead;
+        use std::os::unix::process::ExitStatusExt;
+        let (config, guard) = RunGuard::unique(&std::env::temp_dir(), 2).unwrap();
+        let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "liveness::tests::run_process",
+                "--ignored",
+                "--nocapture",
+                "--test-threads=1",
+                // A second name filter that matches no test: the run's prefix, as a child of
+                // the run carries it.
+                &config.prefix,
+            ])
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let out = std::io::BufReader::new(child.stdout.take().unwrap());
+        // The child says when it is up (a read, not a sleep).
+        for line in out.lines() {
+            if line.unwrap().contains("process ready") {
+                break;
+            }
+        }
+        std::fs::create_dir_all(&config.root).unwrap();
+        let bell = crate::bell::RunBell::open(&config).unwrap();
+        std::mem::forget(bell);
+        let left = leftovers(&config).unwrap();
+        assert_eq!(left.processes, vec![child.id()]);
+        assert_eq!(left.roots, vec![config.root.clone()]);
+        assert_eq!(left.shm_files.len(), 1, "{left:?}");
+        drop(guard);
+        assert_eq!(child.wait().unwrap().signal(), Some(libc::SIGKILL));
+        assert!(leftovers(&config).unwrap().is_empty());
+    }
+
+    #[test]
+    #[ignore = "the process of a_dropped_guard_kills_the_runs_processes_and_removes_its_files"]
+    fn run_process() {
+        println!("process ready");
+        // Blocks until the guard of the parent kills this process.
+        let mut line = String::new();
+        let _ = std::io::stdin().read_line(&mut line);
     }
 }

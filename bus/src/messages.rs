@@ -7,7 +7,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::validate::{Rejection, Validate, check_finite, check_index, check_unit};
+use crate::validate::{Limits, Rejection, Validate, check_finite, check_index, check_unit};
 
 /// Version of the wire layout; a sample with any other value is rejected.
 pub const SCHEMA_VERSION: u32 = 1;
@@ -692,13 +692,6 @@ impl Validate for AnalyzerStatus {
         }
         Ok(())
     }
-}
-
-/// Bounds a receiver checks samples against; they come from the run's bus sizing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Limits {
-    /// Robots in this run.
-    pub robots: u32,
 }
 
 impl Validate for Meta {

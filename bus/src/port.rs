@@ -14,11 +14,13 @@ use iceoryx2::prelude::*;
 
 use crate::bell::Doorbell;
 use crate::clock::monotonic_ns;
-use crate::messages::{Limits, Meta, SCHEMA_VERSION};
-use crate::topics::{self, Message, MessageTopic, SliceTopic};
-use crate::validate::{ReceiveStats, Rejection, Validate};
-use crate::waiter::WakeSource;
-use crate::{Bus, BusError, io_err, setup_err};
+use crate::config::BusConfig;
+use crate::error::{BusError, io_err, setup_err};
+use crate::messages::{Meta, SCHEMA_VERSION};
+use crate::services::{self, robots};
+use crate::topics::{Message, MessageTopic, SliceTopic, TopicLimits};
+use crate::validate::{Limits, ReceiveStats, Rejection, Validate};
+use crate::waiter::{WakeSource, Wakeup};
 
 /// Fills in the [`Meta`] of outgoing messages.
 #[derive(Debug)]
@@ -74,10 +76,15 @@ struct Herald {
 }
 
 impl Herald {
-    fn new(bus: &Bus, topic: &str, limits: topics::TopicLimits) -> Result<Self, BusError> {
+    fn new(
+        node: &Node<ipc::Service>,
+        config: &BusConfig,
+        topic: &str,
+        limits: TopicLimits,
+    ) -> Result<Self, BusError> {
         Ok(Self {
-            _notifier: notifier(bus, topic, limits)?,
-            bell: Doorbell::open(bus.config(), topic)?,
+            _notifier: notifier(node, config, topic, limits)?,
+            bell: Doorbell::open(config, topic)?,
         })
     }
 
@@ -88,22 +95,24 @@ impl Herald {
 }
 
 fn notifier(
-    bus: &Bus,
+    node: &Node<ipc::Service>,
+    config: &BusConfig,
     topic: &str,
-    limits: topics::TopicLimits,
+    limits: TopicLimits,
 ) -> Result<Notifier<ipc::Service>, BusError> {
-    topics::open_event(bus, topic, limits)?
+    services::open_event(node, config, topic, limits)?
         .notifier_builder()
         .create()
         .map_err(|e| setup_err(format!("create notifier on `{topic}`"), e))
 }
 
 fn listener(
-    bus: &Bus,
+    node: &Node<ipc::Service>,
+    config: &BusConfig,
     topic: &str,
-    limits: topics::TopicLimits,
+    limits: TopicLimits,
 ) -> Result<Listener<ipc::Service>, BusError> {
-    topics::open_event(bus, topic, limits)?
+    services::open_event(node, config, topic, limits)?
         .listener_builder()
         .create()
         .map_err(|e| setup_err(format!("create listener on `{topic}`"), e))
@@ -118,12 +127,16 @@ pub struct Publisher<T: MessageTopic> {
 }
 
 impl<T: MessageTopic> Publisher<T> {
-    pub(crate) fn new(bus: &Bus, sender: u32) -> Result<Self, BusError> {
-        let port = topics::open_message::<T>(bus)?
+    pub(crate) fn new(
+        node: &Node<ipc::Service>,
+        config: &BusConfig,
+        sender: u32,
+    ) -> Result<Self, BusError> {
+        let port = services::open_message::<T>(node, config)?
             .publisher_builder()
             .create()
             .map_err(|e| setup_err(format!("create publisher on `{}`", T::NAME), e))?;
-        let herald = Herald::new(bus, T::NAME, T::limits(bus.config().robots as usize))?;
+        let herald = Herald::new(node, config, T::NAME, T::limits(robots(config)))?;
         Ok(Self {
             port,
             herald,
@@ -166,15 +179,19 @@ pub struct SlicePublisher<T: SliceTopic> {
 }
 
 impl<T: SliceTopic> SlicePublisher<T> {
-    pub(crate) fn new(bus: &Bus, sender: u32) -> Result<Self, BusError> {
-        let robots = bus.config().robots as usize;
+    pub(crate) fn new(
+        node: &Node<ipc::Service>,
+        config: &BusConfig,
+        sender: u32,
+    ) -> Result<Self, BusError> {
+        let robots = robots(config);
         let max_len = T::max_entries(robots).max(1);
-        let port = topics::open_slice::<T>(bus)?
+        let port = services::open_slice::<T>(node, config)?
             .publisher_builder()
             .initial_max_slice_len(max_len)
             .create()
             .map_err(|e| setup_err(format!("create publisher on `{}`", T::NAME), e))?;
-        let herald = Herald::new(bus, T::NAME, T::limits(robots))?;
+        let herald = Herald::new(node, config, T::NAME, T::limits(robots))?;
         Ok(Self {
             port,
             herald,
@@ -253,17 +270,17 @@ pub struct Subscriber<T: MessageTopic> {
 }
 
 impl<T: MessageTopic> Subscriber<T> {
-    pub(crate) fn new(bus: &Bus) -> Result<Self, BusError> {
-        let port = topics::open_message::<T>(bus)?
+    pub(crate) fn new(node: &Node<ipc::Service>, config: &BusConfig) -> Result<Self, BusError> {
+        let port = services::open_message::<T>(node, config)?
             .subscriber_builder()
             .create()
             .map_err(|e| setup_err(format!("create subscriber on `{}`", T::NAME), e))?;
-        let listener = listener(bus, T::NAME, T::limits(bus.config().robots as usize))?;
+        let listener = listener(node, config, T::NAME, T::limits(robots(config)))?;
         Ok(Self {
             port,
             listener,
-            wake: WakeSource::new(bus.config(), T::NAME)?,
-            limits: bus.limits(),
+            wake: WakeSource::new(config, T::NAME)?,
+            limits: config.limits(),
             stats: ReceiveStats::default(),
             gaps: Gaps::default(),
         })
@@ -380,17 +397,17 @@ pub struct SliceSubscriber<T: SliceTopic> {
 }
 
 impl<T: SliceTopic> SliceSubscriber<T> {
-    pub(crate) fn new(bus: &Bus) -> Result<Self, BusError> {
-        let port = topics::open_slice::<T>(bus)?
+    pub(crate) fn new(node: &Node<ipc::Service>, config: &BusConfig) -> Result<Self, BusError> {
+        let port = services::open_slice::<T>(node, config)?
             .subscriber_builder()
             .create()
             .map_err(|e| setup_err(format!("create subscriber on `{}`", T::NAME), e))?;
-        let listener = listener(bus, T::NAME, T::limits(bus.config().robots as usize))?;
+        let listener = listener(node, config, T::NAME, T::limits(robots(config)))?;
         Ok(Self {
             port,
             listener,
-            wake: WakeSource::new(bus.config(), T::NAME)?,
-            limits: bus.limits(),
+            wake: WakeSource::new(config, T::NAME)?,
+            limits: config.limits(),
             stats: ReceiveStats::default(),
             gaps: Gaps::default(),
         })
@@ -439,7 +456,7 @@ impl<T: SliceTopic> SliceSubscriber<T> {
     }
 }
 
-impl<T: MessageTopic> crate::waiter::Wakeup for Subscriber<T> {
+impl<T: MessageTopic> Wakeup for Subscriber<T> {
     fn listener(&self) -> &Listener<ipc::Service> {
         &self.listener
     }
@@ -453,7 +470,7 @@ impl<T: MessageTopic> crate::waiter::Wakeup for Subscriber<T> {
     }
 }
 
-impl<T: SliceTopic> crate::waiter::Wakeup for SliceSubscriber<T> {
+impl<T: SliceTopic> Wakeup for SliceSubscriber<T> {
     fn listener(&self) -> &Listener<ipc::Service> {
         &self.listener
     }

@@ -9,7 +9,11 @@ use std::ptr::NonNull;
 use std::sync::atomic::AtomicU32;
 use std::time::Duration;
 
+use crate::futex::{self, Sharing};
+
 const PAGE: usize = 4096;
+/// Where every shared file of a run lives (iceoryx2's and the doorbells).
+pub(crate) const SHM_DIR: &str = "/dev/shm";
 
 /// Types that may live in a [`SharedFile`]: other processes write them at any time and a new
 /// file is all zeros.
@@ -92,26 +96,13 @@ impl<T: SharedWords> Drop for SharedFile<T> {
 
 /// Wakes every process sleeping on `word` (in shared memory) in [`wait`].
 pub fn wake(word: &AtomicU32) {
-    crate::bell::futex_wake(word, crate::bell::Sharing::Processes);
+    futex::wake(word, Sharing::Processes);
 }
 
 /// Sleeps while `word` holds `expected`, at most `timeout`; returns early on [`wake`], on a
 /// signal or spuriously, so callers re-check their condition.
 pub fn wait(word: &AtomicU32, expected: u32, timeout: Duration) {
-    let ts = libc::timespec {
-        tv_sec: timeout.as_secs() as libc::time_t,
-        tv_nsec: timeout.subsec_nanos() as libc::c_long,
-    };
-    // SAFETY: FUTEX_WAIT on a live, aligned u32 with a valid relative timeout.
-    unsafe {
-        libc::syscall(
-            libc::SYS_futex,
-            word.as_ptr(),
-            libc::FUTEX_WAIT,
-            expected,
-            &ts as *const libc::timespec,
-        );
-    }
+    futex::wait(word, expected, timeout);
 }
 
 #[cfg(test)]

@@ -1,19 +1,16 @@
 //! The run's topics: their names, payload types and limits.
 //!
-//! A topic is a publish/subscribe service plus an event service of the same name that wakes
-//! its subscribers. Fan-in topics (robot reports) have a publisher per robot and few
+//! A topic is a publish/subscribe service, an event service of the same name (where iceoryx2
+//! reports dead peers) and a doorbell that wakes its subscribers ([`crate::bell`]). Fan-in topics (robot reports) have a publisher per robot and few
 //! subscribers; fan-out topics (frames, the map) have one publisher and a subscriber per robot.
 
-use std::any::Any;
 use std::fmt::Debug;
 
-use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe};
+use iceoryx2::prelude::ZeroCopySend;
 
 use crate::config::SPARE_PORTS;
 use crate::messages::*;
-use crate::validate::{Rejection, Validate};
-use crate::{Bus, BusError, setup_err};
+use crate::validate::{Limits, Rejection, Validate};
 
 /// Event id a notifier sends when it has published a sample.
 pub const EVENT_SAMPLE: usize = 0;
@@ -244,126 +241,4 @@ impl MessageTopic for PresenceTopic {
             history: 0,
         }
     }
-}
-
-/// Keeps a run's services alive while the creating process runs (iceoryx2 removes a service
-/// when its last handle is gone).
-pub struct ServiceHandles {
-    handles: Vec<Box<dyn Any>>,
-}
-
-impl Debug for ServiceHandles {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ServiceHandles")
-            .field("services", &self.handles.len())
-            .finish()
-    }
-}
-
-pub(crate) fn create_all(bus: &Bus) -> Result<ServiceHandles, BusError> {
-    let mut handles = ServiceHandles {
-        handles: Vec::new(),
-    };
-    handles.message::<MapTopic>(bus)?;
-    handles.slice::<FrameTopic>(bus)?;
-    handles.message::<ReportTopic>(bus)?;
-    handles.slice::<ProblemTopic>(bus)?;
-    handles.slice::<AssignmentTopic>(bus)?;
-    handles.message::<AnalyzerStatusTopic>(bus)?;
-    handles.message::<PresenceTopic>(bus)?;
-    Ok(handles)
-}
-
-impl ServiceHandles {
-    /// Creates topic `T`: its publish/subscribe service and its event service.
-    fn message<T: MessageTopic>(&mut self, bus: &Bus) -> Result<(), BusError> {
-        self.handles.push(Box::new(open_message::<T>(bus)?));
-        self.handles
-            .push(Box::new(open_event(bus, T::NAME, T::limits(robots(bus)))?));
-        Ok(())
-    }
-
-    /// Creates slice topic `T`: its publish/subscribe service and its event service.
-    fn slice<T: SliceTopic>(&mut self, bus: &Bus) -> Result<(), BusError> {
-        self.handles.push(Box::new(open_slice::<T>(bus)?));
-        self.handles
-            .push(Box::new(open_event(bus, T::NAME, T::limits(robots(bus)))?));
-        Ok(())
-    }
-}
-
-fn robots(bus: &Bus) -> usize {
-    bus.config().robots as usize
-}
-
-/// `swarm/<prefix>/<topic>`: the prefix already isolates runs; repeating it in the name makes
-/// a listing of services readable.
-pub(crate) fn service_name(bus: &Bus, topic: &str) -> Result<ServiceName, BusError> {
-    let name = format!(
-        "swarm/{}/{topic}",
-        bus.config().prefix.trim_end_matches('_')
-    );
-    ServiceName::new(&name).map_err(|e| setup_err(format!("name service `{name}`"), e))
-}
-
-pub(crate) type MessageService<T> =
-    publish_subscribe::PortFactory<ipc::Service, <T as MessageTopic>::Msg, ()>;
-pub(crate) type SliceService<T> = publish_subscribe::PortFactory<
-    ipc::Service,
-    [<T as SliceTopic>::Entry],
-    <T as SliceTopic>::Header,
->;
-
-pub(crate) fn open_message<T: MessageTopic>(bus: &Bus) -> Result<MessageService<T>, BusError> {
-    let name = service_name(bus, T::NAME)?;
-    let limits = T::limits(robots(bus));
-    bus.node()
-        .service_builder(&name)
-        .publish_subscribe::<T::Msg>()
-        .max_publishers(limits.publishers)
-        .max_subscribers(limits.subscribers)
-        .max_nodes(robots(bus) + SPARE_PORTS)
-        .subscriber_max_buffer_size(limits.buffer)
-        .history_size(limits.history)
-        .subscriber_max_borrowed_samples(1)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| setup_err(format!("open service `{name}`"), e))
-}
-
-pub(crate) fn open_slice<T: SliceTopic>(bus: &Bus) -> Result<SliceService<T>, BusError> {
-    let name = service_name(bus, T::NAME)?;
-    let limits = T::limits(robots(bus));
-    bus.node()
-        .service_builder(&name)
-        .publish_subscribe::<[T::Entry]>()
-        .user_header::<T::Header>()
-        .max_publishers(limits.publishers)
-        .max_subscribers(limits.subscribers)
-        .max_nodes(robots(bus) + SPARE_PORTS)
-        .subscriber_max_buffer_size(limits.buffer)
-        .history_size(limits.history)
-        .subscriber_max_borrowed_samples(1)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| setup_err(format!("open service `{name}`"), e))
-}
-
-pub(crate) fn open_event(
-    bus: &Bus,
-    topic: &str,
-    limits: TopicLimits,
-) -> Result<event_factory::PortFactory<ipc::Service>, BusError> {
-    let name = service_name(bus, topic)?;
-    bus.node()
-        .service_builder(&name)
-        .event()
-        .max_notifiers(limits.publishers)
-        .max_listeners(limits.subscribers)
-        .max_nodes(robots(bus) + SPARE_PORTS)
-        .notifier_dead_event(EventId::new(EVENT_PEER_DIED))
-        .disable_notifier_created_event()
-        .disable_notifier_dropped_event()
-        .open_or_create()
-        .map_err(|e| setup_err(format!("open event service `{name}`"), e))
 }

@@ -7,7 +7,12 @@
 use std::cell::Cell;
 use std::fmt;
 
-use crate::messages::Limits;
+/// Bounds a receiver checks samples against; they come from the run's bus sizing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// Robots in this run.
+    pub robots: u32,
+}
 
 /// Why a sample was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

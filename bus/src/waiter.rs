@@ -16,11 +16,13 @@ use std::time::{Duration, Instant};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 
-use crate::bell::{
-    self, Doorbell, MAX_WAIT_ENTRIES, RunBell, Sharing, Slept, SpinBudget, WaitEntry, termination,
-};
+use crate::bell::{self, Doorbell, RunBell};
+use crate::config::BusConfig;
+use crate::error::{BusError, io_err};
+use crate::futex::{self, MAX_WAIT_ENTRIES, Sharing, Slept, WaitEntry};
+use crate::spin::{self, SpinBudget, Spun};
+use crate::termination;
 use crate::topics::EVENT_PEER_DIED;
-use crate::{BusConfig, BusError, io_err};
 
 /// The wake-up end of a subscriber: its topic's doorbell and the last value it has seen.
 #[derive(Debug)]
@@ -227,7 +229,7 @@ impl Waiter<'_, '_> {
         if self.set.mode == WakeMode::Spin {
             return self.poll(deadline);
         }
-        let deadline_ts = bell::monotonic_deadline(timeout);
+        let deadline_ts = futex::monotonic_deadline(timeout);
         let mut spun = false;
         loop {
             // The signal word first: a request that lands after the check changes it, and
@@ -277,7 +279,7 @@ impl Waiter<'_, '_> {
             if peer_died {
                 return Ok(Wake::Ready { sources, peer_died });
             }
-            if let bell::Spun::Hit(_) = bell::spin_until(bell::MAX_SPIN_NS, || self.any_queued()) {
+            if let Spun::Hit(_) = spin::spin_until(spin::MAX_SPIN_NS, || self.any_queued()) {
                 return Ok(Wake::Ready {
                     sources: self.queued(),
                     peer_died: false,
@@ -294,7 +296,7 @@ impl Waiter<'_, '_> {
         let Some(first) = self.sources.first() else {
             return false;
         };
-        let Some(_slot) = first.wake_source().run.try_spin(bell::spin_slots()) else {
+        let Some(_slot) = first.wake_source().run.try_spin(spin::spin_slots()) else {
             return false;
         };
         let mut budget = self.budget.get();
@@ -307,14 +309,14 @@ impl Waiter<'_, '_> {
             self.budget.set(budget);
             return false;
         }
-        let spun = bell::spin_until(allowance, || self.any_changed(rings));
+        let spun = spin::spin_until(allowance, || self.any_changed(rings));
         match spun {
-            bell::Spun::Hit(spent) => budget.hit(spent),
-            bell::Spun::Expired => budget.miss(),
-            bell::Spun::Preempted => budget.preempted(),
+            Spun::Hit(spent) => budget.hit(spent),
+            Spun::Expired => budget.miss(),
+            Spun::Preempted => budget.preempted(),
         }
         self.budget.set(budget);
-        matches!(spun, bell::Spun::Hit(_))
+        matches!(spun, Spun::Hit(_))
     }
 
     fn any_queued(&self) -> bool {
@@ -457,7 +459,7 @@ impl Waiter<'_, '_> {
             signal_seen,
             Sharing::Private,
         ));
-        bell::futex_waitv(&entries, deadline)
+        futex::waitv(&entries, deadline)
     }
 }
 
@@ -465,15 +467,10 @@ impl Waiter<'_, '_> {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
     use super::*;
+    use crate::liveness::{self, RunGuard};
+    use crate::messages::{REPORT_TICK, RobotReport};
+    use crate::node::Bus;
     use crate::topics::ReportTopic;
-    use crate::{Bus, REPORT_TICK, RobotReport};
-
-    struct Files(BusConfig);
-    impl Drop for Files {
-        fn drop(&mut self) {
-            let _ = crate::liveness::purge(&self.0);
-        }
-    }
 
     fn report() -> RobotReport {
         RobotReport {
@@ -487,8 +484,8 @@ mod tests {
     /// schedule must end in Ready with the sample there. The schedule is forced, not raced.
     #[test]
     fn no_wake_up_is_lost_whatever_the_interleaving() {
-        let files = Files(BusConfig::unique(&std::env::temp_dir(), 2).unwrap());
-        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 2).unwrap();
+        let bus = Bus::join(&config, "orchestrator").unwrap();
         let _services = bus.create_services().unwrap();
         let inbox = bus.subscriber::<ReportTopic>().unwrap();
         let mut outbox = bus.publisher::<ReportTopic>(1).unwrap();
@@ -523,8 +520,8 @@ mod tests {
     /// whichever protocol step the last one lands at.
     #[test]
     fn a_quorum_wait_needs_every_answer() {
-        let files = Files(BusConfig::unique(&std::env::temp_dir(), 4).unwrap());
-        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 4).unwrap();
+        let bus = Bus::join(&config, "orchestrator").unwrap();
         let _services = bus.create_services().unwrap();
         let inbox = bus.subscriber::<ReportTopic>().unwrap();
         let mut robots: Vec<_> = (0..3)
@@ -572,8 +569,8 @@ mod tests {
 
     #[test]
     fn a_drained_sample_does_not_wake_again_and_the_timeout_holds() {
-        let files = Files(BusConfig::unique(&std::env::temp_dir(), 2).unwrap());
-        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 2).unwrap();
+        let bus = Bus::join(&config, "orchestrator").unwrap();
         let _services = bus.create_services().unwrap();
         let inbox = bus.subscriber::<ReportTopic>().unwrap();
         let mut outbox = bus.publisher::<ReportTopic>(1).unwrap();
@@ -593,8 +590,8 @@ mod tests {
     /// (at most one early return for what the spinning set took) and then times out again.
     #[test]
     fn a_spinning_waiter_polls_the_queue_and_a_later_sleeper_still_wakes() {
-        let files = Files(BusConfig::unique(&std::env::temp_dir(), 2).unwrap());
-        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 2).unwrap();
+        let bus = Bus::join(&config, "orchestrator").unwrap();
         let _services = bus.create_services().unwrap();
         let inbox = bus.subscriber::<ReportTopic>().unwrap();
         let mut outbox = bus.publisher::<ReportTopic>(1).unwrap();
@@ -635,15 +632,15 @@ mod tests {
 
     #[test]
     fn a_peer_death_alarm_wakes_the_waiter() {
-        let files = Files(BusConfig::unique(&std::env::temp_dir(), 2).unwrap());
-        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 2).unwrap();
+        let bus = Bus::join(&config, "orchestrator").unwrap();
         let _services = bus.create_services().unwrap();
         let inbox = bus.subscriber::<ReportTopic>().unwrap();
         let set = WaitSet::new().unwrap();
         let waiter = set.attach(&[&inbox]).unwrap();
         // Nobody died, so the listeners report nothing: the alarm is taken and the wait goes
         // on to its timeout.
-        crate::bell::announce_peer_death(&files.0).unwrap();
+        bell::announce_peer_death(&config).unwrap();
         assert!(waiter.alarm_changed());
         assert_eq!(
             waiter.wait(Duration::from_millis(1)).unwrap(),
@@ -657,8 +654,8 @@ mod tests {
     #[test]
     fn a_dead_peer_is_reported() {
         use std::io::BufRead;
-        let files = Files(BusConfig::unique(&std::env::temp_dir(), 4).unwrap());
-        let bus = Bus::join(&files.0, "orchestrator").unwrap();
+        let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 4).unwrap();
+        let bus = Bus::join(&config, "orchestrator").unwrap();
         let _services = bus.create_services().unwrap();
         let inbox = bus.subscriber::<ReportTopic>().unwrap();
         let set = WaitSet::new().unwrap();
@@ -671,7 +668,7 @@ mod tests {
                 "--nocapture",
                 "--test-threads=1",
             ])
-            .env("BUS_DEAD_PEER", files.0.to_args().join("\u{1f}"))
+            .env("BUS_DEAD_PEER", config.to_args().join("\u{1f}"))
             .stdin(std::process::Stdio::piped())
             .stdout(std::process::Stdio::piped())
             .spawn()
@@ -685,9 +682,9 @@ mod tests {
         }
         child.kill().unwrap();
         child.wait().unwrap();
-        let dead = crate::liveness::sweep_dead_nodes(&bus).unwrap();
+        let dead = liveness::sweep_dead_nodes(&bus).unwrap();
         assert_eq!(dead.len(), 1, "{dead:?}");
-        crate::bell::announce_peer_death(&files.0).unwrap();
+        bell::announce_peer_death(&config).unwrap();
         let wake = waiter.wait(Duration::from_secs(600)).unwrap();
         assert_eq!(
             wake,
@@ -722,8 +719,8 @@ mod tests {
     #[test]
     #[ignore = "raises SIGTERM in its own process; run through termination_ends_a_wait"]
     fn termination_child() {
-        let files = Files(BusConfig::unique(&std::env::temp_dir(), 2).unwrap());
-        let bus = Bus::join(&files.0, "robot-0").unwrap();
+        let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 2).unwrap();
+        let bus = Bus::join(&config, "robot-0").unwrap();
         let _services = bus.create_services().unwrap();
         let inbox = bus.subscriber::<ReportTopic>().unwrap();
         let set = WaitSet::new().unwrap();

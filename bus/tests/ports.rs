@@ -4,20 +4,9 @@
 
 use std::time::Duration;
 
+use bus::liveness::RunGuard;
 use bus::topics::{FrameTopic, ReportTopic};
-use bus::{Bus, BusConfig, REPORT_TICK, RobotReport, RobotSense, WaitSet, Wake};
-
-/// Removes the run's files when the test ends, also when it fails.
-struct RunFiles(BusConfig);
-impl Drop for RunFiles {
-    fn drop(&mut self) {
-        let _ = bus::liveness::purge(&self.0);
-    }
-}
-
-fn config(robots: u32) -> RunFiles {
-    RunFiles(BusConfig::unique(&std::env::temp_dir(), robots).unwrap())
-}
+use bus::{Bus, REPORT_TICK, RobotReport, RobotSense, WaitSet, Wake};
 
 const PATIENCE: Duration = Duration::from_secs(10);
 
@@ -31,11 +20,11 @@ fn report(tick: u64) -> RobotReport {
 
 #[test]
 fn a_report_arrives_wakes_the_waiter_and_is_validated() {
-    let run = config(4);
+    let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 4).unwrap();
     {
-        let owner = Bus::join(&run.0, "orchestrator").unwrap();
+        let owner = Bus::join(&config, "orchestrator").unwrap();
         let _services = owner.create_services().unwrap();
-        let robot = Bus::join(&run.0, "robot-1").unwrap();
+        let robot = Bus::join(&config, "robot-1").unwrap();
         let inbox = owner.subscriber::<ReportTopic>().unwrap();
         let mut outbox = robot.publisher::<ReportTopic>(1).unwrap();
 
@@ -74,19 +63,19 @@ fn a_report_arrives_wakes_the_waiter_and_is_validated() {
         assert_eq!(inbox.stats().accepted(), 2);
         assert_eq!(inbox.stats().dropped(), 0);
     }
-    let left = bus::liveness::purge(&run.0).unwrap();
+    let left = bus::liveness::purge(&config).unwrap();
     // iceoryx2 keeps one management file per prefix by design; nothing else may remain.
     assert!(
         left.shm_files.iter().all(|f| f.ends_with(".global_mgmt")),
         "{left:?}"
     );
-    assert!(bus::liveness::leftovers(&run.0).unwrap().is_empty());
+    assert!(bus::liveness::leftovers(&config).unwrap().is_empty());
 }
 
 #[test]
 fn overflow_is_counted_as_dropped() {
-    let run = config(2);
-    let owner = Bus::join(&run.0, "orchestrator").unwrap();
+    let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 2).unwrap();
+    let owner = Bus::join(&config, "orchestrator").unwrap();
     let _services = owner.create_services().unwrap();
     let inbox = owner.subscriber::<ReportTopic>().unwrap();
     let mut outbox = owner.publisher::<ReportTopic>(0).unwrap();
@@ -105,13 +94,13 @@ fn overflow_is_counted_as_dropped() {
 
 #[test]
 fn a_frame_is_read_in_place_and_bad_entries_are_rejected() {
-    let run = config(3);
-    let owner = Bus::join(&run.0, "orchestrator").unwrap();
+    let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 3).unwrap();
+    let owner = Bus::join(&config, "orchestrator").unwrap();
     let _services = owner.create_services().unwrap();
     let mut frames = owner
         .slice_publisher::<FrameTopic>(bus::SENDER_ORCHESTRATOR)
         .unwrap();
-    let robot = Bus::join(&run.0, "robot-2").unwrap();
+    let robot = Bus::join(&config, "robot-2").unwrap();
     let frame_in = robot.slice_subscriber::<FrameTopic>().unwrap();
 
     frames

@@ -240,7 +240,7 @@ pub fn run(config: &RunConfig) -> Result<Report, RunError> {
         let left = bus::liveness::leftovers(&bus_config)?;
         let leftovers = LeftoverCount {
             processes: children_of_self(),
-            shm_files: left.shm_files.len() + usize::from(left.root_exists),
+            shm_files: left.shm_files.len() + left.roots.len(),
         };
         (measured, pids, processes, leftovers)
     };

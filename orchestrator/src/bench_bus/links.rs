@@ -5,9 +5,9 @@ use std::io::{ErrorKind, Read, Write};
 use std::os::fd::AsRawFd;
 use std::time::{Duration, Instant};
 
-use bus::baseline::{RawReceiver, RawSender, RawSliceReceiver, RawSliceSender, RawWaiter};
+use bus::bench::baseline::{RawReceiver, RawSender, RawSliceReceiver, RawSliceSender, RawWaiter};
+use bus::bench::probe::{ProbeHeader, ProbeWord, probe_intact, probe_word};
 use bus::clock::monotonic_ns;
-use bus::probe::{ProbeHeader, ProbeWord, probe_intact, probe_word};
 use bus::{
     MessageTopic, Publisher, SlicePublisher, SliceSubscriber, SliceTopic, Subscriber, Waiter, Wake,
 };
@@ -434,7 +434,7 @@ impl<S: Read + AsRawFd> Rx for StreamReader<S> {
             return Ok(());
         }
         let (sender, round, sent_ns, words) = decode_header(&self.buf[self.start..]);
-        if words > bus::probe::MAX_PROBE_WORDS {
+        if words > bus::bench::probe::MAX_PROBE_WORDS {
             return Err(BenchError::Protocol(format!("{words} words announced")));
         }
         // The rest of a frame that has begun is always read, whatever the deadline.

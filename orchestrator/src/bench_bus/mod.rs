@@ -19,9 +19,11 @@ mod peers;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use bus::baseline::{RawReceiver, RawSender, RawSliceReceiver, RawSliceSender, with_waitset};
+use bus::bench::baseline::{
+    RawReceiver, RawSender, RawSliceReceiver, RawSliceSender, with_waitset,
+};
+use bus::bench::probe::{FaninTopic, FanoutTopic, PingTopic, PongTopic};
 use bus::clock::monotonic_ns;
-use bus::probe::{FaninTopic, FanoutTopic, PingTopic, PongTopic};
 use bus::{Bus, BusConfig, BusError, WaitSet, WakeMode};
 use rand::{RngExt, SeedableRng};
 
@@ -348,7 +350,7 @@ pub fn run_with(args: &BenchArgs, launcher: &Launcher) -> Result<Vec<Row>, Bench
         let words: Vec<usize> = args
             .payloads
             .iter()
-            .map(|b| (b / 8).clamp(1, bus::probe::MAX_PROBE_WORDS))
+            .map(|b| (b / 8).clamp(1, bus::bench::probe::MAX_PROBE_WORDS))
             .collect();
         plan.pingpong.retain(|(w, _)| words.contains(w));
         for w in words {
@@ -750,7 +752,7 @@ fn memory_loop(
     samples: u64,
     lat: &mut Latencies,
 ) -> Result<u64, BenchError> {
-    use bus::probe::{probe_intact, probe_word};
+    use bus::bench::probe::{probe_intact, probe_word};
     use std::sync::Mutex;
     use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
     // The flags hand each leg over, so its lock is never contended (a few ns); it keeps the
@@ -1013,10 +1015,10 @@ fn fanin(
             board::MAX_PEERS
         )));
     }
-    if messages as usize > bus::probe::FANIN_MAX_MESSAGES {
+    if messages as usize > bus::bench::probe::FANIN_MAX_MESSAGES {
         return Err(BenchError::Protocol(format!(
             "at most {} fan-in messages per peer",
-            bus::probe::FANIN_MAX_MESSAGES
+            bus::bench::probe::FANIN_MAX_MESSAGES
         )));
     }
     let run = RowRun::new(n)?;
@@ -1160,7 +1162,7 @@ fn finish_row(run: RowRun) -> Result<usize, BenchError> {
     let config = run.config.clone();
     drop(run);
     let left = bus::liveness::leftovers(&config)?;
-    Ok(left.shm_files.len() + usize::from(left.root_exists))
+    Ok(left.shm_files.len() + left.roots.len())
 }
 
 // ---- the peer processes --------------------------------------------------------------------

@@ -1,13 +1,13 @@
 //! Latency probes: the messages and topics that `orchestrator bench-bus` sends through the
-//! bus's own ports, and that [`crate::baseline`] sends through raw iceoryx2, so both carry the
+//! bus's own ports, and that [`super::baseline`] sends through raw iceoryx2, so both carry the
 //! same bytes.
 
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::config::SPARE_PORTS;
-use crate::messages::{Limits, Meta};
+use crate::messages::Meta;
 use crate::topics::{Message, MessageTopic, SliceTopic, TopicLimits};
-use crate::validate::{Rejection, Validate};
+use crate::validate::{Limits, Rejection, Validate};
 
 /// The largest probe payload: 1 MiB.
 pub const MAX_PROBE_BYTES: usize = 1 << 20;

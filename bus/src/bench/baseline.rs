@@ -1,6 +1,6 @@
 //! Raw iceoryx2, without this crate's ports: the baseline that `orchestrator bench-bus`
 //! measures the wrappers against. The same services, payload types and limits as the probe
-//! topics of [`crate::probe`], but no stamping, validation, gap counting or doorbells: samples
+//! topics of [`super::probe`], but no stamping, validation, gap counting or doorbells: samples
 //! go through iceoryx2's publisher and subscriber, wake-ups through its own event path
 //! (notifier, listener, WaitSet: one Unix datagram per listener per notify), which is what the
 //! wrappers did before the doorbells.
@@ -15,16 +15,19 @@ use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 
-use crate::probe::{ProbeHeader, ProbeWord};
-use crate::topics::{self, EVENT_SAMPLE, MessageTopic, SliceTopic};
-use crate::{Bus, BusError, Wake, io_err, setup_err};
+use super::probe::{ProbeHeader, ProbeWord};
+use crate::error::{BusError, io_err, setup_err};
+use crate::node::Bus;
+use crate::services::{self, robots};
+use crate::topics::{EVENT_SAMPLE, MessageTopic, SliceTopic, TopicLimits};
+use crate::waiter::Wake;
 
 fn raw_notifier(
     bus: &Bus,
     name: &str,
-    limits: topics::TopicLimits,
+    limits: TopicLimits,
 ) -> Result<Notifier<ipc::Service>, BusError> {
-    topics::open_event(bus, name, limits)?
+    services::open_event(bus.node(), bus.config(), name, limits)?
         .notifier_builder()
         .create()
         .map_err(|e| setup_err(format!("create raw notifier on `{name}`"), e))
@@ -33,9 +36,9 @@ fn raw_notifier(
 fn raw_listener(
     bus: &Bus,
     name: &str,
-    limits: topics::TopicLimits,
+    limits: TopicLimits,
 ) -> Result<Listener<ipc::Service>, BusError> {
-    topics::open_event(bus, name, limits)?
+    services::open_event(bus.node(), bus.config(), name, limits)?
         .listener_builder()
         .create()
         .map_err(|e| setup_err(format!("create raw listener on `{name}`"), e))
@@ -59,8 +62,8 @@ pub struct RawSliceSender<T: SliceTopic<Header = ProbeHeader, Entry = ProbeWord>
 impl<T: SliceTopic<Header = ProbeHeader, Entry = ProbeWord>> RawSliceSender<T> {
     /// A raw publisher and notifier on `T`'s services.
     pub fn new(bus: &Bus) -> Result<Self, BusError> {
-        let robots = bus.config().robots as usize;
-        let port = topics::open_slice::<T>(bus)?
+        let robots = robots(bus.config());
+        let port = services::open_slice::<T>(bus.node(), bus.config())?
             .publisher_builder()
             .initial_max_slice_len(T::max_entries(robots).max(1))
             .create()
@@ -102,8 +105,8 @@ pub struct RawSliceReceiver<T: SliceTopic<Header = ProbeHeader, Entry = ProbeWor
 impl<T: SliceTopic<Header = ProbeHeader, Entry = ProbeWord>> RawSliceReceiver<T> {
     /// A raw subscriber and listener on `T`'s services.
     pub fn new(bus: &Bus) -> Result<Self, BusError> {
-        let robots = bus.config().robots as usize;
-        let port = topics::open_slice::<T>(bus)?
+        let robots = robots(bus.config());
+        let port = services::open_slice::<T>(bus.node(), bus.config())?
             .subscriber_builder()
             .create()
             .map_err(|e| setup_err(format!("create raw subscriber on `{}`", T::NAME), e))?;
@@ -136,13 +139,13 @@ pub struct RawSender<T: MessageTopic<Msg = ProbeHeader>> {
 impl<T: MessageTopic<Msg = ProbeHeader>> RawSender<T> {
     /// A raw publisher and notifier on `T`'s services.
     pub fn new(bus: &Bus) -> Result<Self, BusError> {
-        let port = topics::open_message::<T>(bus)?
+        let port = services::open_message::<T>(bus.node(), bus.config())?
             .publisher_builder()
             .create()
             .map_err(|e| setup_err(format!("create raw publisher on `{}`", T::NAME), e))?;
         Ok(Self {
             port,
-            notifier: raw_notifier(bus, T::NAME, T::limits(bus.config().robots as usize))?,
+            notifier: raw_notifier(bus, T::NAME, T::limits(robots(bus.config())))?,
             _topic: PhantomData,
         })
     }
@@ -169,13 +172,13 @@ pub struct RawReceiver<T: MessageTopic<Msg = ProbeHeader>> {
 impl<T: MessageTopic<Msg = ProbeHeader>> RawReceiver<T> {
     /// A raw subscriber and listener on `T`'s services.
     pub fn new(bus: &Bus) -> Result<Self, BusError> {
-        let port = topics::open_message::<T>(bus)?
+        let port = services::open_message::<T>(bus.node(), bus.config())?
             .subscriber_builder()
             .create()
             .map_err(|e| setup_err(format!("create raw subscriber on `{}`", T::NAME), e))?;
         Ok(Self {
             port,
-            listener: raw_listener(bus, T::NAME, T::limits(bus.config().robots as usize))?,
+            listener: raw_listener(bus, T::NAME, T::limits(robots(bus.config())))?,
             _topic: PhantomData,
         })
     }

@@ -1,0 +1,6 @@
+//! Benchmark code, apart from the runtime: nothing outside this module tree uses it. The
+//! orchestrator's `bench-bus` sends the [`probe`] topics through the bus's own ports and through
+//! the raw-iceoryx2 [`baseline`], side by side.
+
+pub mod baseline;
+pub mod probe;
