@@ -13,6 +13,7 @@ use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
+use bus::liveness::{RunGuard, RunScope};
 use common::{ORCHESTRATOR, scenario};
 
 /// Waits for every remaining child of this process; returns (pid, raw status) for each.
@@ -89,6 +90,8 @@ fn robots_leave_when_the_orchestrator_dies_and_the_next_run_cleans_up() {
         .spawn()
         .unwrap();
     let dead_pid = child.id();
+    // Whatever the test finds, nothing of the dead run survives it.
+    let _guard = RunGuard::new(RunScope::owner(dead_pid, dir.path()));
     let status = child.wait().unwrap();
     use std::os::unix::process::ExitStatusExt;
     assert_eq!(
@@ -110,31 +113,12 @@ fn robots_leave_when_the_orchestrator_dies_and_the_next_run_cleans_up() {
     }
 
     // The dead orchestrator could not clean up: its shm files and bus root are still there.
-    let prefix = format!("sw{dead_pid}_");
-    let shm = || -> Vec<String> {
-        std::fs::read_dir("/dev/shm")
-            .unwrap()
-            .flatten()
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .filter(|n| n.starts_with(&prefix))
-            .collect()
-    };
-    let roots = || -> usize {
-        std::fs::read_dir(dir.path())
-            .unwrap()
-            .flatten()
-            .filter(|e| {
-                e.file_name()
-                    .to_string_lossy()
-                    .starts_with(&format!("swarm-bus-{dead_pid}_"))
-            })
-            .count()
-    };
+    let left = || bus::liveness::leftovers(RunScope::owner(dead_pid, dir.path())).unwrap();
     assert!(
-        !shm().is_empty(),
+        !left().shm_files.is_empty(),
         "nothing left to clean: the test would prove nothing"
     );
-    assert_eq!(roots(), 1);
+    assert_eq!(left().roots.len(), 1);
 
     // The next run, in the same temp directory, removes them.
     let next = {
@@ -164,9 +148,9 @@ fn robots_leave_when_the_orchestrator_dies_and_the_next_run_cleans_up() {
     };
     assert!(next.success());
     assert_eq!(
-        shm(),
+        left().shm_files,
         Vec::<String>::new(),
         "the next run left the dead run's files"
     );
-    assert_eq!(roots(), 0);
+    assert_eq!(left().roots.len(), 0);
 }

@@ -42,25 +42,20 @@ fn twenty_robots_in_lockstep_give_identical_runs_and_leave_nothing() {
     let b = small_run("7");
     for run in [&a, &b] {
         let report = run.report();
-        assert_eq!(report["robots"], 20);
-        assert_eq!(report["ticks"], 120);
-        assert_eq!(report["clock"], "lockstep");
-        assert_eq!(report["bus"]["missed_ticks"], 0);
-        assert_eq!(report["bus"]["rejected"], 0);
-        assert_eq!(report["bus"]["dropped"], 0);
-        assert_eq!(report["leftovers"]["processes"], 0);
-        assert_eq!(report["leftovers"]["shm_files"], 0);
+        assert_eq!(report.robots, 20);
+        assert_eq!(report.ticks, 120);
+        assert_eq!(report.clock, "lockstep");
+        assert_eq!(report.bus.missed_ticks, 0);
+        assert_eq!(report.bus.rejected, 0);
+        assert_eq!(report.bus.dropped, 0);
+        assert_eq!(report.leftovers.processes, 0);
+        assert_eq!(report.leftovers.shm_files, 0);
         // Each robot was its own process.
-        let mut pids: Vec<u64> = report["robot_pids"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|p| p.as_u64().unwrap())
-            .collect();
+        let mut pids = report.robot_pids.clone();
         pids.sort_unstable();
         pids.dedup();
         assert_eq!(pids.len(), 20);
-        assert!(!pids.contains(&(run.pid as u64)));
+        assert!(!pids.contains(&run.pid));
         // Lockstep: every tick got the answer of every robot.
         let timeline = run.read("timeline.csv");
         let rows: Vec<&str> = timeline.lines().skip(1).collect();
@@ -77,19 +72,15 @@ fn twenty_robots_in_lockstep_give_identical_runs_and_leave_nothing() {
     // Same seed, same scenario: the same world history, tick for tick.
     assert_eq!(a.read("timeline.csv"), b.read("timeline.csv"));
     let (ra, rb) = (a.report(), b.report());
-    for field in [
-        "damage",
-        "baseline_damage",
-        "prevented_fraction",
-        "threats",
-        "fires_removed",
-    ] {
-        assert_eq!(ra[field], rb[field], "{field}");
-    }
-    assert!(
-        ra["prevented_fraction"].as_f64().unwrap() > 0.0,
-        "robots prevented nothing"
+    assert_eq!(ra.damage, rb.damage, "damage");
+    assert_eq!(ra.baseline_damage, rb.baseline_damage, "baseline_damage");
+    assert_eq!(
+        ra.prevented_fraction, rb.prevented_fraction,
+        "prevented_fraction"
     );
+    assert_eq!(ra.threats, rb.threats, "threats");
+    assert_eq!(ra.fires_removed, rb.fires_removed, "fires_removed");
+    assert!(ra.prevented_fraction > 0.0, "robots prevented nothing");
 }
 
 #[test]
@@ -122,12 +113,12 @@ fn the_realtime_clock_runs_its_ticks_and_leaves_nothing() {
     );
     assert!(run.status().success(), "{}", run.stderr());
     let report = run.report();
-    assert_eq!(report["clock"], "realtime");
-    assert_eq!(report["ticks"], 8);
-    assert_eq!(report["robots_alive"], 20);
-    assert_eq!(report["bus"]["rejected"], 0);
+    assert_eq!(report.clock, "realtime");
+    assert_eq!(report.ticks, 8);
+    assert_eq!(report.robots_alive, 20);
+    assert_eq!(report.bus.rejected, 0);
     assert_eq!(run.read("timeline.csv").lines().count(), 1 + 8);
     // Paced by the scenario's dt, not as fast as the processes answer.
-    assert!(report["wall_s"].as_f64().unwrap() >= 8.0 * 0.5 * 0.9);
+    assert!(report.wall_s >= 8.0 * 0.5 * 0.9);
     run.assert_nothing_left();
 }

@@ -10,12 +10,12 @@ use std::time::Duration;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::swarm::Role;
 
 /// A signal the orchestrator sends to inject a fault.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "UPPERCASE")]
 pub enum FaultSignal {
     /// SIGKILL: the process dies at once, leaving its shared memory behind.
@@ -176,7 +176,7 @@ impl Restart {
 }
 
 /// A malformed sample the orchestrator publishes, as a buggy or hostile process would.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Corruption {
     /// A problem whose candidates carry a NaN effect (the planner must reject it whole).
@@ -299,7 +299,7 @@ impl FaultPlan {
 }
 
 /// One injected fault and what the runtime did about it, for `report.json`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FaultRecord {
     /// `robot:<id>`, `analyzer` or `planner`.
     pub target: String,

@@ -3,10 +3,10 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Percentiles of a duration, milliseconds.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Percentiles {
     /// Median.
     pub p50: f64,
@@ -73,7 +73,7 @@ impl Latency {
 }
 
 /// One threat's life, for `report.json`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ThreatLine {
     /// Fire id.
     pub id: u32,
@@ -88,7 +88,7 @@ pub struct ThreatLine {
 }
 
 /// Bus health over the run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct BusHealth {
     /// Samples rejected by validation, summed over every process.
     pub rejected: u64,
@@ -102,7 +102,7 @@ pub struct BusHealth {
 }
 
 /// What the run left on the system after cleaning up; both must be zero.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct LeftoverCount {
     /// Child processes still present (alive or unreaped).
     pub processes: usize,
@@ -111,7 +111,7 @@ pub struct LeftoverCount {
 }
 
 /// Time per phase of a lockstep tick, milliseconds: where the time goes.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct TickPhases {
     /// Sensing: every robot's slice of the world (range, line of sight).
     pub sense: Percentiles,
@@ -124,7 +124,7 @@ pub struct TickPhases {
 }
 
 /// Resources the robot processes reported about themselves.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct RobotResources {
     /// CPU time of all robot processes together, seconds.
     pub cpu_s_total: f64,
@@ -135,7 +135,7 @@ pub struct RobotResources {
 }
 
 /// The planner's side of a run.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlannerSummary {
     /// `fips`, `fips-nomem`, `greedy` or `nearest` (no planner).
     pub algorithm: String,
@@ -150,7 +150,7 @@ pub struct PlannerSummary {
 }
 
 /// The Analyzer's side of a run.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct AnalyzerSummary {
     /// Goals inserted into the GoalList.
     pub goals_inserted: u64,
@@ -164,7 +164,7 @@ pub struct AnalyzerSummary {
 }
 
 /// `report.json`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Report {
     /// Scenario name.
     pub scenario: String,
@@ -235,7 +235,7 @@ pub struct Report {
 }
 
 /// One malformed sample published on purpose.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CorruptLine {
     /// What was sent.
     pub kind: crate::faults::Corruption,
@@ -244,7 +244,7 @@ pub struct CorruptLine {
 }
 
 /// One child process of the run.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ProcessLine {
     /// `robot:<id>`, `analyzer` or `planner`.
     pub role: String,

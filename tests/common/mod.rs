@@ -1,6 +1,7 @@
 //! The harness of the multi-process tests: runs the real `orchestrator` binary (which spawns
 //! the real robot processes) in a private temp directory, with a bound on time, and makes sure
-//! nothing of the run survives the test, also when the test fails.
+//! nothing of the run survives the test, also when the test fails (`bus::liveness`'s guard and
+//! its one check of what a run left).
 
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -8,6 +9,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
+
+use bus::liveness::{RunGuard, RunScope};
+use orchestrator::report::Report;
 
 /// The orchestrator binary cargo built for these tests.
 pub const ORCHESTRATOR: &str = env!("CARGO_BIN_EXE_orchestrator");
@@ -20,9 +24,12 @@ pub fn scenario(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// One orchestrator invocation. Its temp directory (TMPDIR of the run, so the bus root lives
+/// One orchestrator invocation. Its temp directory (TMPDIR of the run, so the bus roots live
 /// there too) and every process and `/dev/shm` file of the run are removed on drop.
 pub struct Run {
+    /// Kills what is left of the run and removes its files; declared first, so dropped before
+    /// the temp directory.
+    _guard: RunGuard,
     pub dir: tempfile::TempDir,
     pub pid: u32,
     pub output: Option<Output>,
@@ -34,10 +41,11 @@ impl Run {
         self.dir.path().join("out")
     }
 
-    /// The `report.json` the run wrote.
-    pub fn report(&self) -> serde_json::Value {
+    /// The `report.json` the run wrote, read through the orchestrator's own type: a field
+    /// renamed there fails to compile here.
+    pub fn report(&self) -> Report {
         let text = std::fs::read_to_string(self.out().join("report.json")).expect("report.json");
-        serde_json::from_str(&text).expect("report.json is JSON")
+        serde_json::from_str(&text).expect("report.json is a Report")
     }
 
     /// A text file the run wrote.
@@ -57,96 +65,25 @@ impl Run {
         String::from_utf8_lossy(&self.output.as_ref().unwrap().stdout).into_owned()
     }
 
-    /// The iceoryx2 file prefix of every bus this orchestrator created.
-    pub fn bus_prefix(&self) -> String {
-        format!("sw{}_", self.pid)
-    }
-
-    /// `/dev/shm` files of this run.
-    pub fn shm_files(&self) -> Vec<String> {
-        let prefix = self.bus_prefix();
-        std::fs::read_dir("/dev/shm")
-            .map(|d| {
-                d.flatten()
-                    .map(|e| e.file_name().to_string_lossy().into_owned())
-                    .filter(|n| n.starts_with(&prefix))
-                    .collect()
-            })
-            .unwrap_or_default()
-    }
-
-    /// Processes of this run still present (robots carry the bus prefix on their command line).
-    pub fn processes(&self) -> Vec<u32> {
-        let needle = self.bus_prefix();
-        let mut found = Vec::new();
-        let Ok(entries) = std::fs::read_dir("/proc") else {
-            return found;
-        };
-        for e in entries.flatten() {
-            let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-                continue;
-            };
-            if let Ok(cmdline) = std::fs::read(e.path().join("cmdline"))
-                && (String::from_utf8_lossy(&cmdline).contains(&needle)
-                    || pid == self.pid_if_alive())
-            {
-                found.push(pid);
-            }
-        }
-        found
-    }
-
-    fn pid_if_alive(&self) -> u32 {
-        // SAFETY: signal 0 only probes whether the pid exists.
-        if self.output.is_none() && unsafe { libc::kill(self.pid as i32, 0) } == 0 {
-            self.pid
-        } else {
-            0
-        }
-    }
-
-    /// Bus root directories of this run left in its temp directory.
-    pub fn bus_roots(&self) -> Vec<String> {
-        std::fs::read_dir(self.dir.path())
-            .map(|d| {
-                d.flatten()
-                    .map(|e| e.file_name().to_string_lossy().into_owned())
-                    .filter(|n| n.starts_with("swarm-bus-"))
-                    .collect()
-            })
-            .unwrap_or_default()
-    }
-
     /// Asserts that nothing of the run is left: no process, no shm file, no bus root.
     pub fn assert_nothing_left(&self) {
+        let left = bus::liveness::leftovers(RunScope::owner(self.pid, self.dir.path()))
+            .expect("look for what the run left");
         assert_eq!(
-            self.processes(),
+            left.processes,
             Vec::<u32>::new(),
             "processes of the run are left"
         );
         assert_eq!(
-            self.shm_files(),
+            left.shm_files,
             Vec::<String>::new(),
             "shm files of the run are left"
         );
         assert_eq!(
-            self.bus_roots(),
-            Vec::<String>::new(),
+            left.roots,
+            Vec::<PathBuf>::new(),
             "bus roots of the run are left"
         );
-    }
-}
-
-impl Drop for Run {
-    fn drop(&mut self) {
-        // Whatever happened in the test: kill what is left of the run and remove its files.
-        for pid in self.processes() {
-            // SAFETY: killing processes of this test's own run.
-            unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-        }
-        for f in self.shm_files() {
-            let _ = std::fs::remove_file(Path::new("/dev/shm").join(f));
-        }
     }
 }
 
@@ -167,6 +104,7 @@ pub fn orchestrator(args: &[&str], limit: Duration) -> Run {
         .expect("start orchestrator");
     let pid = child.id();
     let mut run = Run {
+        _guard: RunGuard::new(RunScope::owner(pid, dir.path())),
         dir,
         pid,
         output: None,
