@@ -35,6 +35,8 @@ mod services;
 pub mod shm;
 mod spin;
 mod termination;
+#[cfg(test)]
+mod testing;
 pub mod topics;
 pub mod validate;
 pub mod waiter;

@@ -543,31 +543,9 @@ mod tests {
     /// are gone.
     #[test]
     fn a_dropped_guard_kills_the_runs_processes_and_removes_its_files() {
-        use std::io::BufRead;
         use std::os::unix::process::ExitStatusExt;
         let (config, guard) = RunGuard::unique(&std::env::temp_dir(), 2).unwrap();
-        let mut child = std::process::Command::new(std::env::current_exe().unwrap())
-            .args([
-                "--exact",
-                "liveness::tests::run_process",
-                "--ignored",
-                "--nocapture",
-                "--test-threads=1",
-                // A second name filter that matches no test: the run's prefix, as a child of
-                // the run carries it.
-                &config.prefix,
-            ])
-            .stdin(std::process::Stdio::piped())
-            .stdout(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
-        let out = std::io::BufReader::new(child.stdout.take().unwrap());
-        // The child says when it is up (a read, not a sleep).
-        for line in out.lines() {
-            if line.unwrap().contains("process ready") {
-                break;
-            }
-        }
+        let mut child = crate::testing::child("liveness::tests::run_process", &config, &[]);
         std::fs::create_dir_all(&config.root).unwrap();
         let bell = crate::bell::RunBell::open(&config).unwrap();
         std::mem::forget(bell);
@@ -583,9 +561,7 @@ mod tests {
     #[test]
     #[ignore = "the process of a_dropped_guard_kills_the_runs_processes_and_removes_its_files"]
     fn run_process() {
-        println!("process ready");
-        // Blocks until the guard of the parent kills this process.
-        let mut line = String::new();
-        let _ = std::io::stdin().read_line(&mut line);
+        // Until the guard of the parent kills this process.
+        crate::testing::ready_then_wait();
     }
 }

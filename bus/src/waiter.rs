@@ -653,33 +653,17 @@ mod tests {
     /// sleeping waiter, and the wake-up says a peer died.
     #[test]
     fn a_dead_peer_is_reported() {
-        use std::io::BufRead;
         let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 4).unwrap();
         let bus = Bus::join(&config, "orchestrator").unwrap();
         let _services = bus.create_services().unwrap();
         let inbox = bus.subscriber::<ReportTopic>().unwrap();
         let set = WaitSet::new().unwrap();
         let waiter = set.attach(&[&inbox]).unwrap();
-        let mut child = std::process::Command::new(std::env::current_exe().unwrap())
-            .args([
-                "--exact",
-                "waiter::tests::dead_peer_child",
-                "--ignored",
-                "--nocapture",
-                "--test-threads=1",
-            ])
-            .env("BUS_DEAD_PEER", config.to_args().join("\u{1f}"))
-            .stdin(std::process::Stdio::piped())
-            .stdout(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
-        let out = std::io::BufReader::new(child.stdout.take().unwrap());
-        // The child says when its publisher is up (a read, not a sleep).
-        for line in out.lines() {
-            if line.unwrap().contains("peer ready") {
-                break;
-            }
-        }
+        let mut child = crate::testing::child(
+            "waiter::tests::dead_peer_child",
+            &config,
+            &[("BUS_DEAD_PEER", config.to_args().join("\u{1f}"))],
+        );
         child.kill().unwrap();
         child.wait().unwrap();
         let dead = liveness::sweep_dead_nodes(&bus).unwrap();
@@ -709,10 +693,8 @@ mod tests {
         let cli = Cli::try_parse_from(argv).unwrap();
         let bus = Bus::join(&cli.bus, "robot-1").unwrap();
         let _outbox = bus.publisher::<ReportTopic>(1).unwrap();
-        println!("peer ready");
-        // Blocks until the parent kills this process.
-        let mut line = String::new();
-        let _ = std::io::stdin().read_line(&mut line);
+        // Until the parent kills this process.
+        crate::testing::ready_then_wait();
     }
 
     /// Run by itself in a child process (see `termination_ends_a_wait`): raises SIGTERM.
