@@ -35,7 +35,7 @@ pub struct BenchConfig {
 }
 
 /// Best known surviving value of the WTA files (Andersen, Pavlikov & Toffolo 2022, as listed in
-/// `shared/bench/wta/README.md`).
+/// `docs/MODEL.md`).
 pub const WTA_BEST_KNOWN: [(&str, f64); 6] = [
     ("50x100x1", 1734.3023),
     ("50x100x2", 123.8384),

@@ -1,5 +1,5 @@
-//! Instance files: the JSON instance format of issue 3 and the WTA text format of
-//! `shared/bench/wta` (Andersen, Pavlikov & Toffolo 2022).
+//! Instance files: the JSON instance format of issue 3 and the WTA text format of the public
+//! instances (Andersen, Pavlikov & Toffolo 2022; `docs/MODEL.md`).
 //!
 //! JSON: `{"objective": "saturating"|"additive", "weights": [m], "p": [n][m],
 //! "cost": [n][m] (null = ineligible), "budget": number|null, "capacity": [m] (null = unlimited),

@@ -1,5 +1,5 @@
 //! The planner of the swarm: which robot takes which goal so that the prevented damage `W` is
-//! as large as it can be under the cost budget (`shared/docs/MODEL.md`).
+//! as large as it can be under the cost budget (`docs/MODEL.md`).
 //!
 //! - [`model`]: [`Problem`] (validated, typed errors naming the field path) and the O(1)
 //!   incremental [`Evaluator`].

@@ -1,4 +1,4 @@
-//! The allocation model of `shared/docs/MODEL.md`: robots, goals, effective removal
+//! The allocation model of `docs/MODEL.md`: robots, goals, effective removal
 //! probabilities `e_ij`, costs `c_ij` (with ineligible pairs), an optional budget `C_des`, optional
 //! per-goal capacities, and the saturating or additive prevented damage `W`.
 //!
