@@ -167,6 +167,55 @@ impl GrowthEstimate {
     }
 }
 
+/// The growth rate of every fire type: one [`GrowthEstimate`] per type, from the
+/// configuration's priors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct GrowthRates {
+    by_type: Vec<GrowthEstimate>,
+}
+
+impl GrowthRates {
+    /// The priors of `config`, with no evidence yet.
+    pub fn new(config: &AnalyzerConfig) -> Self {
+        Self {
+            by_type: config
+                .fire_types
+                .iter()
+                .map(|f| GrowthEstimate::new(f.growth, config.growth_prior_ticks))
+                .collect(),
+        }
+    }
+
+    /// Fire types.
+    pub fn len(&self) -> usize {
+        self.by_type.len()
+    }
+
+    /// No fire type.
+    pub fn is_empty(&self) -> bool {
+        self.by_type.is_empty()
+    }
+
+    /// The estimator of fire type `fire_type`.
+    pub fn get(&self, fire_type: u32) -> Option<&GrowthEstimate> {
+        self.by_type.get(fire_type as usize)
+    }
+
+    /// `ĝ` of fire type `fire_type`; 0 for unknown types.
+    pub fn rate(&self, fire_type: u32) -> f64 {
+        self.get(fire_type).map_or(0.0, GrowthEstimate::estimate)
+    }
+
+    /// One transition of a fire of type `fire_type` (see [`GrowthEstimate::observe`]);
+    /// ignored for unknown types.
+    pub fn observe(&mut self, fire_type: u32, after_suppression: f64, next: f64) {
+        if let Some(g) = self.by_type.get_mut(fire_type as usize) {
+            g.observe(after_suppression, next);
+        }
+    }
+}
+
 /// Occurrence frequency of fire types from observed arrivals (distinct fires first seen).
 ///
 /// Estimator: each type's arrivals are a Poisson process of rate `λ_k` per tick; with a

@@ -89,20 +89,26 @@
 //! are rebuilt on restore (about a millisecond per threat).
 
 pub mod analyzer;
+mod arena;
 pub mod config;
 pub mod estimate;
+pub mod goals;
 pub mod process;
+pub mod resources;
+pub mod reward;
+pub mod robots;
 
-pub use analyzer::{
-    Analyzer, AnalyzerError, Assessment, AssignmentError, Counters, EpochReward, Goal, GoalReward,
-    Ineligible, ReportError, RobotEntry, RobotState, Threat,
-};
+pub use analyzer::{Analyzer, AnalyzerError, Assessment, Counters, Ineligible, ReportError};
 pub use config::{
     AnalyzerConfig, ConfigError, EffectModel, FireTypeConfig, GoalValue, GridConfig, Objective,
     RobotTypeConfig, SuppressionConfig,
 };
-pub use estimate::{GrowthEstimate, Occurrence, QualityDegree};
+pub use estimate::{GrowthEstimate, GrowthRates, Occurrence, QualityDegree};
+pub use goals::{Goal, GoalList, Sighting, Threat};
+pub use resources::{ResourceList, Resources};
+pub use reward::{AssignmentError, EpochReward, GoalReward};
 pub use robot_proc::nav::DistanceField;
+pub use robots::{RobotEntry, RobotList, RobotState};
 
 #[cfg(test)]
 mod tests;
