@@ -561,3 +561,6 @@ impl Analyzer {
         self.cadence.epoch()
     }
 }
+
+#[cfg(test)]
+mod tests;

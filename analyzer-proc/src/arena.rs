@@ -250,3 +250,6 @@ fn grids(config: &AnalyzerConfig, map: &WorldMap, arena: &Map) -> Result<Grids, 
         .collect::<Result<Vec<_>, _>>()?;
     Ok((grids, kind_grid))
 }
+
+#[cfg(test)]
+mod tests;

@@ -418,3 +418,6 @@ impl AnalyzerConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -282,3 +282,6 @@ impl Occurrence {
         (self.arrivals(fire_type) as f64 + 1.0) / (n as f64 + k)
     }
 }
+
+#[cfg(test)]
+mod tests;

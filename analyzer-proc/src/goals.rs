@@ -348,3 +348,6 @@ impl GoalList {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -111,4 +111,4 @@ pub use robot_proc::nav::DistanceField;
 pub use robots::{RobotEntry, RobotList, RobotState};
 
 #[cfg(test)]
-mod tests;
+mod testing;

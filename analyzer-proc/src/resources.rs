@@ -119,3 +119,6 @@ fn resources(r: &RobotEntry) -> Resources {
         rss_kib: r.rss_kib,
     }
 }
+
+#[cfg(test)]
+mod tests;

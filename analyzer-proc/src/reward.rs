@@ -244,3 +244,6 @@ impl RewardWindow {
         Some(reward)
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -285,3 +285,6 @@ impl RobotList {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -339,3 +339,6 @@ impl Analyzer {
         candidates
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -114,3 +114,6 @@ impl Analyzer {
         Ok(analyzer)
     }
 }
+
+#[cfg(test)]
+mod tests;
