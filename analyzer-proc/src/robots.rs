@@ -116,8 +116,9 @@ pub(crate) struct TickClosed {
 
 /// The RobotList: every robot ever heard, by id, with where it stands.
 ///
-/// Invariants: an entry's `id` is its key; `Lost` and `Left` are final (no report or tick
-/// takes a robot back); only `Active` robots count as in the list.
+/// Invariants: an entry's `id` is its key; a robot `Lost` or `Left` stays out for good (no
+/// report or tick takes it back; one that left may still be declared lost when its process
+/// ends); only `Active` robots count as in the list.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(transparent)]
 pub struct RobotList {

@@ -3,7 +3,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::Analyzer;
-use crate::estimate::{self};
+use crate::estimate;
 use crate::testing::*;
 
 #[test]

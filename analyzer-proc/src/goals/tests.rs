@@ -1,5 +1,8 @@
-use bus::{MAX_SEEN_FIRES, UNLIMITED};
+use bus::{FireSeen, MAX_SEEN_FIRES, UNLIMITED};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
+use super::{GoalList, Sighting};
 use crate::Analyzer;
 use crate::testing::*;
 
@@ -123,4 +126,210 @@ fn capacity_comes_from_crews_and_no_crews_is_unlimited() {
     let cap = |fire| h.goals().iter().find(|g| g.fire == fire).unwrap().capacity;
     assert_eq!(cap(7), 10);
     assert_eq!(cap(8), UNLIMITED);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The GoalList on its own
+
+fn fire(id: u32, fire_type: u32, intensity: f32) -> FireSeen {
+    FireSeen {
+        id,
+        fire_type,
+        position: bus::Point {
+            x: 10.0 + id as f32,
+            y: 20.0,
+        },
+        intensity,
+        radius: 2.0,
+    }
+}
+
+#[test]
+fn a_threat_is_inserted_once_and_refreshed_after() {
+    let cfg = config();
+    let mut list = GoalList::new();
+    assert_eq!(list.sighted(&fire(4, 0, 0.3), 2, 77, &cfg), Sighting::New);
+    assert_eq!(list.sighted(&fire(4, 0, 0.5), 3, 99, &cfg), Sighting::Known);
+    // A late report of an earlier tick does not move the last sighting back.
+    assert_eq!(list.sighted(&fire(4, 0, 0.4), 1, 11, &cfg), Sighting::Known);
+    let t = list.threat(4).unwrap();
+    assert_eq!(
+        (t.first_seen_tick, t.last_seen_tick, t.detected_ns),
+        (2, 3, 77)
+    );
+    assert_eq!(
+        t.intensity,
+        f64::from(0.4f32),
+        "the newest report's figures are kept"
+    );
+    assert_eq!((list.len(), list.inserted(), list.removed()), (1, 1, 0));
+    assert_eq!(list.check(cfg.fire_types.len()), Ok(()));
+}
+
+#[test]
+fn goals_split_the_crews_without_a_goal_of_capacity_zero() {
+    for goals_per_threat in 1..=15 {
+        for crews in [None, Some(1), Some(2), Some(7), Some(12)] {
+            let mut cfg = config();
+            cfg.goals_per_threat = goals_per_threat;
+            cfg.fire_types[0].crews = crews;
+            let mut list = GoalList::new();
+            list.sighted(&fire(1, 0, 0.4), 0, 0, &cfg);
+            let goals: Vec<_> = list.goals().copied().collect();
+            let expected = crews.map_or(goals_per_threat, |c| goals_per_threat.min(c));
+            assert_eq!(goals.len() as u32, expected);
+            assert!(goals.iter().all(|g| g.shares == expected && g.fire == 1));
+            match crews {
+                Some(c) => {
+                    assert_eq!(goals.iter().map(|g| g.capacity).sum::<u32>(), c);
+                    assert!(goals.iter().all(|g| g.capacity >= 1));
+                    let (lo, hi) = (
+                        goals.iter().map(|g| g.capacity).min().unwrap(),
+                        goals.iter().map(|g| g.capacity).max().unwrap(),
+                    );
+                    assert!(hi - lo <= 1, "{goals:?}");
+                }
+                None => assert!(goals.iter().all(|g| g.capacity == UNLIMITED)),
+            }
+            assert_eq!(list.check(cfg.fire_types.len()), Ok(()));
+        }
+    }
+}
+
+#[test]
+fn the_removal_rule_needs_absence_after_the_latest_sighting() {
+    let cfg = config();
+    let mut list = GoalList::new();
+    list.sighted(&fire(1, 0, 0.4), 5, 0, &cfg);
+    list.sighted(&fire(2, 1, 0.4), 5, 0, &cfg);
+    // Absent at the tick of the sighting (another robot saw it then): not out.
+    list.not_seen(5, &[], |_| true);
+    assert!(list.remove_out().is_empty());
+    // Absent later, but only for robots without a clear view of fire 2.
+    list.not_seen(6, &[], |t| t.fire == 1);
+    // A robot that sees fire 1 is no evidence against it.
+    list.not_seen(7, &[fire(1, 0, 0.4)], |_| true);
+    assert_eq!(list.threat(1).unwrap().absent_tick, Some(6));
+    assert_eq!(list.threat(2).unwrap().absent_tick, Some(7));
+    assert_eq!(list.remove_out(), vec![1, 2]);
+    assert_eq!((list.len(), list.inserted(), list.removed()), (0, 2, 2));
+    // The fire types are remembered after the removal.
+    assert_eq!((list.fire_type(1), list.fire_type(2)), (Some(0), Some(1)));
+    assert_eq!(list.check(cfg.fire_types.len()), Ok(()));
+}
+
+#[test]
+fn a_fire_burning_again_gets_new_goal_ids() {
+    let cfg = config();
+    let mut list = GoalList::new();
+    list.sighted(&fire(1, 0, 0.4), 0, 0, &cfg);
+    let first: Vec<u32> = list.threat(1).unwrap().goals.clone();
+    list.not_seen(1, &[], |_| true);
+    list.remove_out();
+    assert_eq!(list.sighted(&fire(1, 0, 0.4), 2, 0, &cfg), Sighting::Again);
+    let again = &list.threat(1).unwrap().goals;
+    assert!(
+        again.iter().all(|g| !first.contains(g)),
+        "{first:?} {again:?}"
+    );
+    assert_eq!(list.reappeared(), 1);
+    // The new threat starts from its new sighting: old absence evidence does not carry over.
+    assert!(list.remove_out().is_empty());
+}
+
+#[test]
+fn growth_transitions_come_from_consecutive_sightings_net_of_successes() {
+    let cfg = config();
+    let suppression = cfg.suppression;
+    let mut list = GoalList::new();
+    let mut seen = Vec::new();
+    let mut close = |list: &mut GoalList, tick| {
+        list.growth_transitions(tick, suppression, |ft, after, next| {
+            seen.push((tick, ft, after, next))
+        })
+    };
+    list.sighted(&fire(1, 1, 0.5), 0, 0, &cfg);
+    close(&mut list, 0);
+    // Two successes at tick 0, then the fire is seen at 0.52.
+    list.record_success(1, 0);
+    list.record_success(1, 0);
+    list.sighted(&fire(1, 1, 0.52), 1, 0, &cfg);
+    close(&mut list, 1);
+    // Not seen at tick 2; seen at 3: no transition from 1 to 3.
+    close(&mut list, 2);
+    list.sighted(&fire(1, 1, 0.53), 3, 0, &cfg);
+    close(&mut list, 3);
+    // Knocked down to the out threshold: no evidence of growth.
+    for _ in 0..600 {
+        list.record_success(1, 3);
+    }
+    list.sighted(&fire(1, 1, 0.01), 4, 0, &cfg);
+    close(&mut list, 4);
+    // Success counts are forgotten after a few ticks.
+    close(&mut list, 20);
+    assert!(list.threat(1).unwrap().successes.is_empty());
+    let after = f64::from(0.5f32) - 2.0 * suppression.step;
+    assert_eq!(seen, vec![(1, 1, after, f64::from(0.52f32))]);
+}
+
+#[test]
+fn the_check_finds_broken_lists() {
+    let cfg = config();
+    let mut good = GoalList::new();
+    good.sighted(&fire(1, 0, 0.4), 0, 0, &cfg);
+    good.sighted(&fire(2, 1, 0.4), 0, 0, &cfg);
+    assert_eq!(good.check(2), Ok(()));
+    assert!(good.check(1).is_err(), "fire type 1 in a run of one type");
+
+    let mut orphan_goal = good.clone();
+    orphan_goal.threats.remove(&2);
+    assert!(orphan_goal.check(2).is_err());
+    let mut missing_goal = good.clone();
+    missing_goal.goals.clear();
+    assert!(missing_goal.check(2).is_err());
+    let mut wrong_type = good.clone();
+    wrong_type.fire_types.insert(1, 1);
+    assert!(wrong_type.check(2).is_err());
+    let mut miscounted = good.clone();
+    miscounted.removed += 1;
+    assert!(miscounted.check(2).is_err());
+}
+
+/// Seeded sequences of sightings, absences and removals: the invariants hold after every step,
+/// goal ids are never reused, and a threat only goes when it was seen absent after its latest
+/// sighting.
+#[test]
+fn random_sequences_keep_the_invariants() {
+    let mut rng = ChaCha8Rng::seed_from_u64(14);
+    let mut cfg = config();
+    cfg.goals_per_threat = 3;
+    let mut list = GoalList::new();
+    let mut ids_ever = std::collections::BTreeSet::new();
+    for tick in 0..400u64 {
+        for _ in 0..rng.random_range(0..4) {
+            let id = rng.random_range(0..12u32);
+            let ft = id % 2;
+            list.sighted(&fire(id, ft, rng.random_range(0.05..1.0)), tick, tick, &cfg);
+        }
+        if rng.random_bool(0.3) {
+            let blind = rng.random_range(0..12u32);
+            list.not_seen(tick, &[], |t| t.fire != blind);
+        }
+        let due: Vec<u32> = list
+            .threats()
+            .filter(|t| t.absent_tick.is_some_and(|a| a > t.last_seen_tick))
+            .map(|t| t.fire)
+            .collect();
+        assert_eq!(list.remove_out(), due);
+        for g in list.goals() {
+            ids_ever.insert(g.id);
+        }
+        assert_eq!(list.check(2), Ok(()), "tick {tick}");
+    }
+    assert_eq!(
+        ids_ever.len() as u64,
+        list.inserted(),
+        "every goal id was new"
+    );
+    assert!(list.removed() > 0 && list.reappeared() > 0);
 }

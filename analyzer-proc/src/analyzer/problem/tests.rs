@@ -2,7 +2,8 @@ use bus::{ATTEMPT_FAILURE, ATTEMPT_SUCCESS, Limits, MAX_SEEN_FIRES, Validate};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::estimate::{self};
+use super::Cadence;
+use crate::estimate;
 use crate::testing::*;
 use crate::{Analyzer, EffectModel, GoalValue, Ineligible};
 
@@ -233,4 +234,21 @@ fn planning_is_due_every_epoch_or_on_change() {
         .unwrap();
     assert!(a.end_of_tick(11));
     assert!(a.should_plan(11));
+}
+
+#[test]
+fn the_cadence_plans_on_change_or_when_the_epoch_is_up() {
+    let mut c = Cadence::default();
+    assert!(c.due(0, 10), "nothing built yet");
+    assert_eq!(c.next_epoch(0), 1);
+    assert!(!c.due(9, 10) && c.due(10, 10));
+    c.changed();
+    assert!(c.due(1, 10), "a change makes a problem due at once");
+    assert!(c.close_tick(1));
+    assert!(!c.close_tick(2), "the change belonged to tick 1");
+    assert!(c.due(2, 10), "it stays due until a problem is built");
+    assert_eq!(c.next_epoch(2), 2);
+    assert!(!c.due(3, 10));
+    assert_eq!((c.published_at(2), c.published_at(1)), (2, 0));
+    assert_eq!((c.epoch(), c.last_tick()), (2, Some(2)));
 }
