@@ -1,9 +1,11 @@
 //! The Analyzer: it composes the paper's lists and estimators, takes the robots' reports into
-//! them, closes each tick, and hands the planning problem out ([`problem`]) and its state over
-//! a restart ([`snapshot`]).
+//! them, closes each tick, and hands the planning problem out (module `problem`) and its state
+//! over a restart (module `snapshot`).
 
 mod problem;
 mod snapshot;
+
+use std::collections::BTreeMap;
 
 use bus::{
     ATTEMPT_CROWDED_OUT, ATTEMPT_FAILURE, ATTEMPT_REFUSED, ATTEMPT_SUCCESS, AnalyzerStatus,
@@ -180,12 +182,13 @@ impl Analyzer {
                 self.reward.release(id);
             }
             _ => {
-                self.sightings(report);
+                self.insert_sighted_fires(report);
+                // RobotList and ResourceList: the robot's status and resources.
                 if self.robots.update(report, self.config.fire_types.len()) {
                     self.cadence.changed();
                 }
-                self.attempt(report);
-                self.absences(report);
+                self.learn_quality(report);
+                self.record_absences(report);
             }
         }
         Ok(())
@@ -282,7 +285,7 @@ impl Analyzer {
 
     /// GoalList: a goal for every fire detected for the first time (counted as an arrival of
     /// its type), fresh figures for the known ones.
-    fn sightings(&mut self, report: &RobotReport) {
+    fn insert_sighted_fires(&mut self, report: &RobotReport) {
         for seen in report.detections() {
             let sighting = self
                 .goals
@@ -298,7 +301,7 @@ impl Analyzer {
 
     /// QualityDegree: the robot's newest SUCCESS or FAILURE, once, on the type of the fire it
     /// names (after the sightings, so that the fire is known).
-    fn attempt(&mut self, report: &RobotReport) {
+    fn learn_quality(&mut self, report: &RobotReport) {
         let (robot, attempt) = (report.meta.sender, report.last_attempt);
         let reported = matches!(
             attempt,
@@ -327,7 +330,7 @@ impl Analyzer {
 
     /// GoalList: evidence that the threats the robot had a clear view of, and did not see, are
     /// out.
-    fn absences(&mut self, report: &RobotReport) {
+    fn record_absences(&mut self, report: &RobotReport) {
         let Some(kind) = self.arena.kind(report.robot_kind) else {
             return;
         };
@@ -552,7 +555,7 @@ impl Analyzer {
     }
 
     /// The assignment in force: its epoch and robot → goal id.
-    pub fn assignment(&self) -> Option<(u64, &std::collections::BTreeMap<u32, u32>)> {
+    pub fn assignment(&self) -> Option<(u64, &BTreeMap<u32, u32>)> {
         self.reward.assignment()
     }
 

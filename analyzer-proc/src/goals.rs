@@ -80,10 +80,10 @@ pub enum Sighting {
 
 /// The GoalList.
 ///
-/// Invariants (checked by [`GoalList::check`]): every goal of a threat is in the list, acts
-/// on that threat and counts the threat's goals as its `shares`, and every goal belongs to a
-/// threat that lists it; every threat's fire type is the one remembered for its fire; goal
-/// ids are never reused; `inserted − removed` is the number of goals.
+/// Invariants (checked before a snapshot is resumed): every goal of a threat is in the list,
+/// acts on that threat and counts the threat's goals as its `shares`, and every goal belongs
+/// to a threat that lists it; every threat's fire type is the one remembered for its fire;
+/// goal ids are never reused; `inserted − removed` is the number of goals.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct GoalList {
     threats: BTreeMap<u32, Threat>,

@@ -1,21 +1,40 @@
 //! The Analyzer of the paper's framework (its figure 1, section II): it reads the robots'
 //! reports and keeps
 //!
-//! - the **RobotList**: robots alive, with position, battery, controller status, the tick last
-//!   heard and the assignment epoch they act on; a robot leaves it on a BYE report, when the
-//!   orchestrator declares it lost ([`Analyzer::robot_lost`]), or after `missed_ticks` ticks
+//! - the **RobotList** ([`RobotList`], module [`robots`]): robots alive, with position,
+//!   battery, controller status, the tick last heard and the assignment epoch they act on; a
+//!   robot enters with its first TICK report and leaves on a BYE report, when the orchestrator
+//!   declares it lost ([`Analyzer::robot_lost`]), both for good, or after `missed_ticks` ticks
 //!   without a report (it rejoins when heard again);
-//! - the **ResourceList**: battery, CPU time and RSS per robot, from the same reports;
-//! - the **GoalList**: `G` goals per detected burning fire (a threat), inserted on its first
-//!   detection (keeping the report's `sent_ns` for control latency) and removed when a robot in
-//!   sensor range and clear sight of its centre no longer reports it;
+//! - the **ResourceList** ([`ResourceList`], module [`resources`]): battery, CPU time and RSS
+//!   per robot, from the same reports (so they travel in the RobotList's entries), read
+//!   against the robot kind's reserve and drains: who is available, who can pay for a trip;
+//! - the **GoalList** ([`GoalList`], module [`goals`]): `G` goals per detected burning fire (a
+//!   threat), inserted on its first detection (keeping the report's `sent_ns` for control
+//!   latency) and removed when a robot in sensor range and clear sight of its centre no longer
+//!   reports it;
 //! - the **QualityDegree**: `p̂` per (robot type, fire type), from the robots' reported
 //!   suppression outcomes ([`QualityDegree`]), optionally per robot;
-//! - the growth rate `ĝ_k` of each fire type ([`GrowthEstimate`]) and the occurrence
-//!   frequency `λ_k`, `P_k` of each fire type ([`Occurrence`]);
+//! - the growth rate `ĝ_k` of each fire type ([`GrowthRates`], [`GrowthEstimate`]) and the
+//!   occurrence frequency `λ_k`, `P_k` of each fire type ([`Occurrence`]);
 //!
 //! and builds the planning problem of each epoch ([`Analyzer::build_problem`]) and the reward of
-//! the last one ([`Analyzer::epoch_reward`]).
+//! the last one ([`Analyzer::epoch_reward`], module [`reward`]: the assignment in force and its
+//! reward window).
+//!
+//! # Structure
+//!
+//! [`Analyzer`] composes the lists above, the planning cadence and the reward window with what
+//! the map gives (module `arena`: the kinds' figures, the walls for clear sight, the occupancy
+//! grids and one distance field per threat). Its per-tick methods read as the paper's steps:
+//! [`Analyzer::observe`] inserts new goals into the GoalList, moves the robot in the
+//! RobotList and ResourceList, learns QualityDegree from the robot's attempt and records
+//! evidence of fires out; [`Analyzer::end_of_tick`] closes the tick in the same order (robots
+//! unheard leave, fires seen out leave, growth is learned, the reward window accumulates).
+//! Problem building (`analyzer::problem`: the cadence, [`Analyzer::assess`], the goal values,
+//! the header and its candidates) and the snapshot (`analyzer::snapshot`: a versioned postcard
+//! file) have their own modules. Each module's unit tests sit beside it (`<module>/tests.rs`);
+//! the fixtures they share are in `testing.rs`.
 //!
 //! # The model
 //!
@@ -74,7 +93,6 @@
 //! exact clearance checks against the walls each); a distance field costs one Dijkstra per
 //! new threat (per radius with `grid.per_radius`); `cargo bench -p analyzer-proc` measures
 //! both.
-
 //!
 //! # In the process loop
 //!
