@@ -1,9 +1,10 @@
 //! The orchestrator: the simulated world, the clock, and the supervision of every process of a
-//! swarm run. The binary (`main.rs`) is a thin command line over [`run::run`].
+//! swarm run. The binary (`main.rs`) is a thin command line over [`run::run`]; the benchmarks
+//! live apart in [`bench`].
 
-pub mod bench_bus;
-pub mod bench_faults;
-pub mod compare;
+pub mod bench;
+pub mod config;
+pub mod error;
 pub mod faults;
 pub mod lockstep;
 pub mod render;

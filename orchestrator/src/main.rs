@@ -7,9 +7,9 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
-use orchestrator::compare::{CompareConfig, Contender};
+use orchestrator::bench::compare::{CompareConfig, Contender};
+use orchestrator::config::{ClockMode, PlannerChoice, RunConfig};
 use orchestrator::faults::{Corrupt, Fault, FaultPlan, Restart, RestartPolicy, Resume};
-use orchestrator::run::{ClockMode, PlannerChoice, RunConfig};
 use orchestrator::scenario::Scenario;
 
 #[derive(Parser)]
@@ -38,10 +38,10 @@ enum Command {
     #[command(hide = true)]
     Planner(planner_proc::process::PlannerArgs),
     /// Bus latency between processes, side by side with raw iceoryx2, Unix sockets and TCP.
-    BenchBus(orchestrator::bench_bus::BenchArgs),
+    BenchBus(orchestrator::bench::bus::BenchArgs),
     /// One peer process of `bench-bus` (started by it; not meant to be called by hand).
     #[command(hide = true)]
-    BenchPeer(orchestrator::bench_bus::PeerArgs),
+    BenchPeer(orchestrator::bench::bus::PeerArgs),
     /// Faults: prevented damage with --chaos against the same seed without faults, and
     /// detection time per kind of fault; print the table.
     BenchFaults(BenchFaultsArgs),
@@ -71,7 +71,7 @@ impl ScenarioArgs {
             None => Scenario::paper()?,
         };
         let scenario = scenario.with_overrides(self.robots, self.ticks, self.seed)?;
-        scenario.validate_capacity(&orchestrator::run::bus_capacity())?;
+        scenario.validate_capacity(&orchestrator::config::bus_capacity())?;
         Ok(scenario)
     }
 }
@@ -225,7 +225,7 @@ fn main() -> anyhow::Result<ExitCode> {
         }
         Command::BenchBus(args) => {
             bus::logging::init("warn");
-            orchestrator::bench_bus::run(&args).context("bench-bus failed")?;
+            orchestrator::bench::bus::run(&args).context("bench-bus failed")?;
             Ok(ExitCode::SUCCESS)
         }
         Command::BenchFaults(args) => {
@@ -248,7 +248,7 @@ fn main() -> anyhow::Result<ExitCode> {
                 let quick = if args.quick { "-quick" } else { "" };
                 PathBuf::from("runs").join(format!("{}-bench-faults{quick}", scenario.name()))
             });
-            let config = orchestrator::bench_faults::BenchFaultsConfig {
+            let config = orchestrator::bench::faults::BenchFaultsConfig {
                 base: args.process.config(scenario.clone(), out_dir.clone())?,
                 seeds: args.seeds.unwrap_or(if args.quick { 1 } else { 3 }),
                 per_kind: args.per_kind.unwrap_or(if args.quick { 2 } else { 3 }),
@@ -259,14 +259,14 @@ fn main() -> anyhow::Result<ExitCode> {
                 out_dir: out_dir.clone(),
                 scenario,
             };
-            let bench = orchestrator::bench_faults::bench(&config, |r| {
+            let bench = orchestrator::bench::faults::bench(&config, |r| {
                 eprintln!(
                     "{:>6} seed {}: {} faults, {} detected, {} recovered, goals lost {}, restarts {}, prevented {:.3}, {:.1} s",
                     r.run, r.seed, r.faults, r.detected, r.recovered, r.goals_lost, r.restarts, r.prevented, r.wall_s
                 );
             })
             .context("bench-faults failed")?;
-            print!("{}", orchestrator::bench_faults::table(&bench));
+            print!("{}", orchestrator::bench::faults::table(&bench));
             println!(
                 "results in {} and {}",
                 out_dir.display(),
@@ -276,7 +276,7 @@ fn main() -> anyhow::Result<ExitCode> {
         }
         Command::BenchPeer(args) => {
             bus::logging::init("warn");
-            orchestrator::bench_bus::peer(&args)
+            orchestrator::bench::bus::peer(&args)
                 .with_context(|| format!("bench peer {}", args.index))
                 .map(|()| ExitCode::SUCCESS)
         }
@@ -399,7 +399,7 @@ fn compare(args: CompareArgs) -> anyhow::Result<()> {
         contenders: Contender::all(),
         out_dir: out_dir.clone(),
     };
-    let comparison = orchestrator::compare::compare(&config, |policy, seed, report| {
+    let comparison = orchestrator::bench::compare::compare(&config, |policy, seed, report| {
         eprintln!(
             "{policy:>10} seed {seed}: prevented {:.3}, fires removed {}/{}, {:.1} s",
             report.prevented_fraction,
@@ -409,7 +409,7 @@ fn compare(args: CompareArgs) -> anyhow::Result<()> {
         );
     })
     .context("comparison failed")?;
-    print!("{}", orchestrator::compare::table(&comparison));
+    print!("{}", orchestrator::bench::compare::table(&comparison));
     println!("results in {}", out_dir.display());
     Ok(())
 }

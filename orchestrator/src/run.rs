@@ -19,145 +19,22 @@
 //! Every process decides from what it received for the tick alone, so the same seed and
 //! scenario give the same run.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
-use analyzer_proc::config as analyzer_config;
-use bus::{AnalyzerStatus, BusConfig, BusError, RobotReport};
+use bus::{AnalyzerStatus, BusConfig, RobotReport};
 
-use crate::faults::{FaultPlan, Restart};
+use crate::config::{RunConfig, bus_capacity};
+use crate::error::RunError;
 use crate::lockstep::{self, Measured};
 use crate::render;
 use crate::report::{
     AnalyzerSummary, BusHealth, Latency, LeftoverCount, OutputError, PlannerSummary, ProcessLine,
     Report, RobotResources, ThreatLine, TickPhases, TimelineRow, timeline_csv, write_atomic,
 };
-use crate::scenario::{Capacity, Objective, Scenario, ScenarioError};
-use crate::swarm::{Role, Swarm, SwarmError, children_of_self, describe_exit};
+use crate::scenario::Scenario;
+use crate::swarm::{Role, Swarm, children_of_self, describe_exit};
 use crate::world::World;
-
-/// How the clock advances.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum ClockMode {
-    /// Tick `t + 1` starts when every live process has answered tick `t` (deterministic).
-    Lockstep,
-    /// Ticks start every `dt` of wall time; robots late for a tick keep their last command.
-    Realtime,
-}
-
-impl ClockMode {
-    fn name(self) -> &'static str {
-        match self {
-            ClockMode::Lockstep => "lockstep",
-            ClockMode::Realtime => "realtime",
-        }
-    }
-}
-
-/// Who decides which robot works on which fire.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum PlannerChoice {
-    /// The planner process with FIPS PSO and the Q-learning memory (the paper's planner).
-    Fips,
-    /// The planner process with FIPS PSO, no memory.
-    FipsNomem,
-    /// The planner process with budget-aware greedy.
-    Greedy,
-    /// No planner: every robot takes the nearest fire it has detected itself.
-    Nearest,
-}
-
-impl PlannerChoice {
-    /// The name used on the command line and in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            PlannerChoice::Fips => "fips",
-            PlannerChoice::FipsNomem => "fips-nomem",
-            PlannerChoice::Greedy => "greedy",
-            PlannerChoice::Nearest => "nearest",
-        }
-    }
-
-    pub(crate) fn has_planner(self) -> bool {
-        self != PlannerChoice::Nearest
-    }
-}
-
-/// What the bus can carry: scenarios beyond it are refused before anything starts.
-pub fn bus_capacity() -> Capacity {
-    Capacity {
-        robots: bus::MAX_ROBOTS,
-        obstacles: bus::MAX_OBSTACLES,
-        robot_types: bus::MAX_ROBOT_TYPES,
-        fire_types: bus::MAX_FIRE_TYPES,
-    }
-}
-
-/// Everything a run needs.
-#[derive(Debug, Clone)]
-pub struct RunConfig {
-    /// The validated scenario (overrides applied).
-    pub scenario: Scenario,
-    /// Output directory.
-    pub out_dir: PathBuf,
-    /// Clock mode.
-    pub clock: ClockMode,
-    /// Who allocates robots to fires.
-    pub planner: PlannerChoice,
-    /// PSO iterations per planning epoch (the planner stops on iterations, not on time, so that
-    /// lockstep runs are deterministic).
-    pub planner_iterations: u64,
-    /// Lockstep: how long to wait for a process's answer before counting it missed.
-    pub tick_timeout: Duration,
-    /// How long the processes may take to start and connect.
-    pub startup_timeout: Duration,
-    /// The executable the children run (the orchestrator's own, normally).
-    pub exe: PathBuf,
-    /// Draw a progress bar on a terminal.
-    pub progress: bool,
-    /// Faults to inject.
-    pub faults: FaultPlan,
-    /// When a dead Analyzer or planner is started again.
-    pub restart: Restart,
-}
-
-/// Errors of a run. Nothing is left running or on disk (besides outputs) when one is returned.
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    /// The scenario does not fit the bus.
-    #[error(transparent)]
-    Scenario(#[from] ScenarioError),
-    /// The bus failed.
-    #[error(transparent)]
-    Bus(#[from] BusError),
-    /// A process could not be started.
-    #[error(transparent)]
-    Swarm(#[from] SwarmError),
-    /// Processes did not come up.
-    #[error("{missing} processes did not connect within {timeout:?}{detail}")]
-    Startup {
-        /// Processes missing.
-        missing: usize,
-        /// The bound.
-        timeout: Duration,
-        /// What is known about the missing ones.
-        detail: String,
-    },
-    /// An output could not be written.
-    #[error(transparent)]
-    Output(#[from] OutputError),
-    /// The scenario does not make a usable Analyzer configuration.
-    #[error("analyzer configuration from the scenario: {0}")]
-    AnalyzerConfig(String),
-    /// A figure could not be rendered.
-    #[error("cannot render {what}: {reason}")]
-    Render {
-        /// Which figure.
-        what: &'static str,
-        /// Why.
-        reason: String,
-    },
-}
 
 /// Removes a run's bus files when dropped: after every port of this process is gone and the
 /// children have exited.
@@ -288,39 +165,6 @@ fn world_alone(config: &RunConfig, world: &mut World) -> Measured {
     }
     m.wall = started.elapsed();
     m
-}
-
-/// The Analyzer's configuration for a scenario: what it is told (dangers, crews, the priors
-/// and not the true qualities, the suppression model, the planning settings).
-pub fn analyzer_config_for(
-    scenario: &Scenario,
-) -> Result<analyzer_config::AnalyzerConfig, RunError> {
-    let planning = scenario.planning();
-    let text = serde_json::json!({
-        "epoch_ticks": planning.epoch_ticks,
-        "budget": planning.budget,
-        "objective": match planning.objective {
-            Objective::Saturating => "saturating",
-            Objective::Additive => "additive",
-        },
-        "fire_types": scenario.fire_types().iter().map(|f| serde_json::json!({
-            "name": f.name, "danger": f.danger, "crews": f.crews, "growth": f.growth,
-        })).collect::<Vec<_>>(),
-        "robot_types": scenario.fleet().types.iter().map(|t| serde_json::json!({
-            "name": t.name, "prior": t.prior,
-        })).collect::<Vec<_>>(),
-        "suppression": {
-            "step": scenario.suppression().step,
-            "out_below": scenario.suppression().out_below,
-        },
-    });
-    // Defaults fill the Analyzer's own tuning; the configuration is validated like a file.
-    let config: analyzer_config::AnalyzerConfig =
-        serde_json::from_value(text).map_err(|e| RunError::AnalyzerConfig(e.to_string()))?;
-    config
-        .validate()
-        .map_err(|e| RunError::AnalyzerConfig(e.to_string()))?;
-    Ok(config)
 }
 
 /// Mean absolute error of the Analyzer's QualityDegree against the true qualities, over every

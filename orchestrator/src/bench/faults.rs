@@ -21,10 +21,12 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::compare::Spread;
+use crate::bench::compare::Spread;
 use crate::faults::{Fault, FaultPlan, FaultRecord, FaultSignal, RestartPolicy, Resume};
 use crate::report::{OutputError, Percentiles, Report, ThreatLine, write_atomic};
-use crate::run::{PlannerChoice, RunConfig, RunError, run};
+use crate::config::{PlannerChoice, RunConfig};
+use crate::error::RunError;
+use crate::run::run;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::swarm::Role;
 

@@ -4,8 +4,10 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 
+use crate::config::{PlannerChoice, RunConfig};
+use crate::error::RunError;
 use crate::report::{OutputError, Report, write_atomic};
-use crate::run::{PlannerChoice, RunConfig, RunError, run};
+use crate::run::run;
 use crate::scenario::Scenario;
 
 /// One policy of a comparison: a planner choice, or no robots at all.

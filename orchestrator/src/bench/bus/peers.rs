@@ -48,7 +48,7 @@ impl Launcher {
         if self.harness {
             cmd.args([
                 "--exact",
-                "bench_bus::tests::bench_peer_process",
+                "bench::bus::tests::bench_peer_process",
                 "--ignored",
                 "--test-threads=1",
             ])
