@@ -45,8 +45,7 @@ pub fn svg(world: &World, title: &str) -> String {
 
 /// The world as an SVG picture, with a thin line from each listed robot to its target point.
 pub fn svg_with_targets(world: &World, title: &str, targets: &[(u32, Point)]) -> String {
-    let scenario = world.scenario();
-    let arena = scenario.arena();
+    let arena = world.scenario().arena();
     let scale = LONG_SIDE_PX / arena.width.max(arena.height);
     let (w_px, h_px) = (
         arena.width * scale + 2.0 * MARGIN_PX,
@@ -78,9 +77,21 @@ pub fn svg_with_targets(world: &World, title: &str, targets: &[(u32, Point)]) ->
         arena.height,
         2.0 * px
     );
+    draw_fires(&mut s, world, px);
+    draw_obstacles(&mut s, world, px);
+    draw_targets(&mut s, world, targets, px);
+    draw_robots(&mut s, world, px);
+    let _ = writeln!(s, "</g>");
+    draw_labels(&mut s, world, title, h_px);
+    let _ = writeln!(s, "</svg>");
+    s
+}
 
+/// Burning fires sized by intensity; extinguished ones as faint dashed rings. `px` is one
+/// pixel in metres.
+fn draw_fires(s: &mut String, world: &World, px: f64) {
     for f in world.fires() {
-        let ty = scenario.fire_types().get(f.fire_type);
+        let ty = world.scenario().fire_types().get(f.fire_type);
         let colour = FIRE_COLOURS[f.fire_type % FIRE_COLOURS.len()];
         if f.is_burning() {
             let r = f.radius.max(3.0 * px);
@@ -105,8 +116,11 @@ pub fn svg_with_targets(world: &World, title: &str, targets: &[(u32, Point)]) ->
             );
         }
     }
+}
 
-    for o in scenario.obstacles() {
+/// The walls, as blue lines.
+fn draw_obstacles(s: &mut String, world: &World, px: f64) {
+    for o in world.scenario().obstacles() {
         let _ = writeln!(
             s,
             r#"<line x1="{:.3}" y1="{:.3}" x2="{:.3}" y2="{:.3}" stroke="{OBSTACLE_COLOUR}" stroke-width="{:.4}" stroke-linecap="round"/>"#,
@@ -117,7 +131,10 @@ pub fn svg_with_targets(world: &World, title: &str, targets: &[(u32, Point)]) ->
             4.0 * px
         );
     }
+}
 
+/// A thin line from each listed robot to its target.
+fn draw_targets(s: &mut String, world: &World, targets: &[(u32, Point)], px: f64) {
     for (id, target) in targets {
         let Some(r) = world.robot(*id) else { continue };
         if !target.is_finite() {
@@ -134,7 +151,10 @@ pub fn svg_with_targets(world: &World, title: &str, targets: &[(u32, Point)]) ->
             1.0 * px
         );
     }
+}
 
+/// Robots as dots coloured by type: depleted ones hollow, lost ones crossed.
+fn draw_robots(s: &mut String, world: &World, px: f64) {
     for r in world.robots() {
         let colour = ROBOT_COLOURS[r.robot_type % ROBOT_COLOURS.len()];
         let radius = r.radius.max(3.5 * px);
@@ -171,9 +191,12 @@ pub fn svg_with_targets(world: &World, title: &str, targets: &[(u32, Point)]) ->
             }
         }
     }
-    let _ = writeln!(s, "</g>");
+}
 
-    // Labels: SVG only (the PNG renderer is built without text).
+/// The title line and the legend, in pixels below the world group: SVG only (the PNG
+/// renderer is built without text).
+fn draw_labels(s: &mut String, world: &World, title: &str, h_px: f64) {
+    let scenario = world.scenario();
     let _ = writeln!(
         s,
         r##"<text x="{MARGIN_PX}" y="{:.0}" font-family="sans-serif" font-size="14" fill="#222222">{}</text>"##,
@@ -209,8 +232,6 @@ pub fn svg_with_targets(world: &World, title: &str, targets: &[(u32, Point)]) ->
         r#"<text x="{MARGIN_PX}" y="{:.0}" font-family="sans-serif" font-size="12">{legend}</text>"#,
         h_px - 7.0
     );
-    let _ = writeln!(s, "</svg>");
-    s
 }
 
 /// Rasterises an SVG (as made by `svg`) to PNG bytes.
