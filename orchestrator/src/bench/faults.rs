@@ -22,10 +22,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::bench::compare::Spread;
-use crate::faults::{Fault, FaultPlan, FaultRecord, FaultSignal, RestartPolicy, Resume};
-use crate::report::{OutputError, Percentiles, Report, ThreatLine, write_atomic};
 use crate::config::{PlannerChoice, RunConfig};
 use crate::error::RunError;
+use crate::faults::{Fault, FaultPlan, FaultRecord, FaultSignal, RestartPolicy, Resume};
+use crate::report::{OutputError, Percentiles, Report, ThreatLine, write_atomic};
 use crate::run::run;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::swarm::Role;
@@ -742,20 +742,9 @@ fn load_average() -> String {
 /// table into `<out>/bench-faults.md`, and returns it. `progress` hears of every finished run.
 pub fn bench(
     config: &BenchFaultsConfig,
-    mut progress: impl FnMut(&RunLine),
+    progress: impl FnMut(&RunLine),
 ) -> Result<FaultBench, BenchFaultsError> {
-    if config.seeds == 0 {
-        return Err(BenchFaultsError::Config {
-            field: "--seeds",
-            reason: "must be at least 1".into(),
-        });
-    }
-    if !(0.0..=1.0).contains(&config.chaos) {
-        return Err(BenchFaultsError::Config {
-            field: "--chaos",
-            reason: format!("must be a fraction in [0, 1], got {}", config.chaos),
-        });
-    }
+    check_settings(config)?;
     let robots = config.scenario.fleet().count;
     let ticks = config.scenario.ticks();
     let epoch_ticks = config.scenario.planning().epoch_ticks;
@@ -779,95 +768,19 @@ pub fn bench(
         .collect::<Result<_, _>>()?;
     let load_before = load_average();
     let started = Instant::now();
-    let mut runs = Vec::new();
+    let mut runner = Runner {
+        config,
+        progress,
+        runs: Vec::new(),
+    };
     let mut chaos = Vec::new();
     let mut fault_records = Vec::new();
     let mut chaos_records = Vec::new();
     for (&seed, detection) in seeds.iter().zip(&plans) {
-        let scenario = config.scenario.with_overrides(None, None, Some(seed))?;
-        let mut one = |name: &'static str, faults: FaultPlan| -> Result<Report, BenchFaultsError> {
-            let expected = restarts_expected(&faults, &config.base);
-            let run_config = RunConfig {
-                scenario: scenario.clone(),
-                out_dir: config.out_dir.join(name).join(format!("seed-{seed}")),
-                planner: PlannerChoice::Fips,
-                faults,
-                progress: false,
-                ..config.base.clone()
-            };
-            let t0 = Instant::now();
-            let report = run(&run_config)?;
-            let wall_s = t0.elapsed().as_secs_f64();
-            if report.interrupted {
-                return Err(BenchFaultsError::Interrupted {
-                    run: name,
-                    seed,
-                    tick: report.ticks,
-                });
-            }
-            let line = run_line(name, seed, &report, wall_s, expected);
-            progress(&line);
-            runs.push(line);
-            Ok(report)
-        };
-        let clean = one("clean", FaultPlan::default())?;
-        // Kills land while fires burn (the middle 80 % of the clean run's burning period):
-        // on the paper's scenario every fire is out by tick ~400 of 2000, and kills after
-        // that cost nothing and test nothing.
-        let busy = burning_ticks(&clean.threats, clean.ticks);
-        let burning_until = busy
-            .iter()
-            .rposition(|b| *b)
-            .map_or(ticks, |t| t as u32 + 1);
-        let window = FaultPlan::chaos_window(burning_until);
-        let chaos_plan = FaultPlan::default().with_chaos(config.chaos, robots, window, seed);
-        let chaotic = one("chaos", chaos_plan)?;
-        let faulty = one("faults", detection.plan.clone())?;
-
-        let capacity = capacity_lost(&chaotic.faults, chaotic.robots, chaotic.ticks);
-        let burning = capacity_lost_while_burning(&chaotic.faults, chaotic.robots, &busy);
-        let l = loss(clean.prevented_fraction, chaotic.prevented_fraction);
-        let ratio = |c: f64| l.filter(|_| c > 0.0).map(|l| l / c);
-        chaos.push(ChaosRow {
-            seed,
-            clean_prevented: clean.prevented_fraction,
-            chaos_prevented: chaotic.prevented_fraction,
-            loss: l,
-            capacity_lost: capacity,
-            ratio: ratio(capacity),
-            verdict: Verdict::judge(l, capacity),
-            capacity_lost_while_burning: burning,
-            ratio_while_burning: ratio(burning),
-            verdict_while_burning: Verdict::judge(l, burning),
-            last_fire_out: if busy.last().copied().unwrap_or(false) {
-                None
-            } else {
-                busy.iter().rposition(|b| *b).map(|t| t as u32 + 1)
-            },
-            kills_while_burning: robot_losses(&chaotic.faults)
-                .filter(|(_, tick)| busy.get(*tick as usize).copied().unwrap_or(false))
-                .count(),
-            killed: chaotic.faults.len(),
-            detected: chaotic
-                .faults
-                .iter()
-                .filter(|f| f.detected_tick.is_some())
-                .count(),
-            recovered: chaotic
-                .faults
-                .iter()
-                .filter(|f| f.recovered_tick.is_some())
-                .count(),
-            goals_lost: chaotic.goals_lost,
-            clean_ticks_wall_s: clean.wall_s,
-            chaos_ticks_wall_s: chaotic.wall_s,
-            extra_ms_per_kill: (!chaotic.faults.is_empty())
-                .then(|| (chaotic.wall_s - clean.wall_s) * 1e3 / chaotic.faults.len() as f64),
-            clean_tick_ms: clean.tick_ms,
-            chaos_tick_ms: chaotic.tick_ms,
-        });
-        chaos_records.extend(chaotic.faults);
-        fault_records.extend(faulty.faults);
+        let (row, chaos_faults, faults) = runner.seed(seed, detection)?;
+        chaos.push(row);
+        chaos_records.extend(chaos_faults);
+        fault_records.extend(faults);
     }
     let stop_ticks = plans.first().map_or(0, |p| p.stop_ticks);
     let mut kinds = kind_rows(
@@ -884,28 +797,6 @@ pub fn bench(
         tick_timeout_ms,
         epoch_ticks,
     ));
-    let losses: Vec<f64> = chaos.iter().filter_map(|c| c.loss).collect();
-    let capacities: Vec<f64> = chaos.iter().map(|c| c.capacity_lost).collect();
-    let loss_spread = Spread::of(&losses);
-    let capacity_spread = Spread::of(&capacities);
-    let burning_spread = Spread::of(
-        &chaos
-            .iter()
-            .map(|c| c.capacity_lost_while_burning)
-            .collect::<Vec<_>>(),
-    );
-    let mean_loss = (losses.len() == chaos.len()).then_some(loss_spread.mean);
-    let mean_ratio = |c: f64| mean_loss.filter(|_| c > 0.0).map(|l| l / c);
-    let chaos_summary = ChaosSummary {
-        fraction: config.chaos,
-        loss: loss_spread,
-        capacity_lost: capacity_spread,
-        ratio: mean_ratio(capacity_spread.mean),
-        verdict: Verdict::judge(mean_loss, capacity_spread.mean),
-        capacity_lost_while_burning: burning_spread,
-        ratio_while_burning: mean_ratio(burning_spread.mean),
-        verdict_while_burning: Verdict::judge(mean_loss, burning_spread.mean),
-    };
     let bench = FaultBench {
         scenario: config.scenario.name().to_string(),
         robots,
@@ -920,14 +811,174 @@ pub fn bench(
         fault_spacing_ticks: plans.first().map_or(0, |p| p.spacing),
         stop_ticks,
         proportional_ratio: PROPORTIONAL_RATIO,
+        chaos_summary: chaos_summary(config.chaos, &chaos),
         chaos,
-        chaos_summary,
         kinds,
-        runs,
+        runs: runner.runs,
         load_before,
         load_after: load_average(),
         wall_s: started.elapsed().as_secs_f64(),
     };
+    write_outputs(config, &bench)?;
+    Ok(bench)
+}
+
+/// Settings the benchmark cannot run with.
+fn check_settings(config: &BenchFaultsConfig) -> Result<(), BenchFaultsError> {
+    if config.seeds == 0 {
+        return Err(BenchFaultsError::Config {
+            field: "--seeds",
+            reason: "must be at least 1".into(),
+        });
+    }
+    if !(0.0..=1.0).contains(&config.chaos) {
+        return Err(BenchFaultsError::Config {
+            field: "--chaos",
+            reason: format!("must be a fraction in [0, 1], got {}", config.chaos),
+        });
+    }
+    Ok(())
+}
+
+/// Runs the benchmark's runs one after another and keeps a line of each.
+struct Runner<'c, P> {
+    config: &'c BenchFaultsConfig,
+    progress: P,
+    runs: Vec<RunLine>,
+}
+
+impl<P: FnMut(&RunLine)> Runner<'_, P> {
+    /// The clean, chaos and fault runs of `seed`: the chaos row, and the faults of the chaos
+    /// and of the fault run.
+    fn seed(
+        &mut self,
+        seed: u64,
+        detection: &DetectionPlan,
+    ) -> Result<(ChaosRow, Vec<FaultRecord>, Vec<FaultRecord>), BenchFaultsError> {
+        let config = self.config;
+        let scenario = config.scenario.with_overrides(None, None, Some(seed))?;
+        let clean = self.run("clean", &scenario, FaultPlan::default())?;
+        // Kills land while fires burn (the middle 80 % of the clean run's burning period):
+        // on the paper's scenario every fire is out by tick ~400 of 2000, and kills after
+        // that cost nothing and test nothing.
+        let busy = burning_ticks(&clean.threats, clean.ticks);
+        let burning_until = busy
+            .iter()
+            .rposition(|b| *b)
+            .map_or(config.scenario.ticks(), |t| t as u32 + 1);
+        let window = FaultPlan::chaos_window(burning_until);
+        let robots = config.scenario.fleet().count;
+        let chaos_plan = FaultPlan::default().with_chaos(config.chaos, robots, window, seed);
+        let chaotic = self.run("chaos", &scenario, chaos_plan)?;
+        let faulty = self.run("faults", &scenario, detection.plan.clone())?;
+        let row = chaos_row(seed, &clean, &chaotic, &busy);
+        Ok((row, chaotic.faults, faulty.faults))
+    }
+
+    /// One run named `name` of `scenario` with `faults`.
+    fn run(
+        &mut self,
+        name: &'static str,
+        scenario: &Scenario,
+        faults: FaultPlan,
+    ) -> Result<Report, BenchFaultsError> {
+        let base = &self.config.base;
+        let seed = scenario.seed();
+        let expected = restarts_expected(&faults, base);
+        let run_config = RunConfig {
+            scenario: scenario.clone(),
+            out_dir: self.config.out_dir.join(name).join(format!("seed-{seed}")),
+            planner: PlannerChoice::Fips,
+            faults,
+            progress: false,
+            ..base.clone()
+        };
+        let t0 = Instant::now();
+        let report = run(&run_config)?;
+        let wall_s = t0.elapsed().as_secs_f64();
+        if report.interrupted {
+            return Err(BenchFaultsError::Interrupted {
+                run: name,
+                seed,
+                tick: report.ticks,
+            });
+        }
+        let line = run_line(name, seed, &report, wall_s, expected);
+        (self.progress)(&line);
+        self.runs.push(line);
+        Ok(report)
+    }
+}
+
+/// One seed's clean run against its chaos run; `busy`: the ticks a fire burned in the clean
+/// run.
+fn chaos_row(seed: u64, clean: &Report, chaotic: &Report, busy: &[bool]) -> ChaosRow {
+    let capacity = capacity_lost(&chaotic.faults, chaotic.robots, chaotic.ticks);
+    let burning = capacity_lost_while_burning(&chaotic.faults, chaotic.robots, busy);
+    let l = loss(clean.prevented_fraction, chaotic.prevented_fraction);
+    let ratio = |c: f64| l.filter(|_| c > 0.0).map(|l| l / c);
+    let count = |f: fn(&FaultRecord) -> bool| chaotic.faults.iter().filter(|r| f(r)).count();
+    ChaosRow {
+        seed,
+        clean_prevented: clean.prevented_fraction,
+        chaos_prevented: chaotic.prevented_fraction,
+        loss: l,
+        capacity_lost: capacity,
+        ratio: ratio(capacity),
+        verdict: Verdict::judge(l, capacity),
+        capacity_lost_while_burning: burning,
+        ratio_while_burning: ratio(burning),
+        verdict_while_burning: Verdict::judge(l, burning),
+        last_fire_out: if busy.last().copied().unwrap_or(false) {
+            None
+        } else {
+            busy.iter().rposition(|b| *b).map(|t| t as u32 + 1)
+        },
+        kills_while_burning: robot_losses(&chaotic.faults)
+            .filter(|(_, tick)| busy.get(*tick as usize).copied().unwrap_or(false))
+            .count(),
+        killed: chaotic.faults.len(),
+        detected: count(|f| f.detected_tick.is_some()),
+        recovered: count(|f| f.recovered_tick.is_some()),
+        goals_lost: chaotic.goals_lost,
+        clean_ticks_wall_s: clean.wall_s,
+        chaos_ticks_wall_s: chaotic.wall_s,
+        extra_ms_per_kill: (!chaotic.faults.is_empty())
+            .then(|| (chaotic.wall_s - clean.wall_s) * 1e3 / chaotic.faults.len() as f64),
+        clean_tick_ms: clean.tick_ms,
+        chaos_tick_ms: chaotic.tick_ms,
+    }
+}
+
+/// The chaos rows of every seed, judged on their means.
+fn chaos_summary(fraction: f64, chaos: &[ChaosRow]) -> ChaosSummary {
+    let losses: Vec<f64> = chaos.iter().filter_map(|c| c.loss).collect();
+    let capacities: Vec<f64> = chaos.iter().map(|c| c.capacity_lost).collect();
+    let loss_spread = Spread::of(&losses);
+    let capacity_spread = Spread::of(&capacities);
+    let burning_spread = Spread::of(
+        &chaos
+            .iter()
+            .map(|c| c.capacity_lost_while_burning)
+            .collect::<Vec<_>>(),
+    );
+    let mean_loss = (losses.len() == chaos.len()).then_some(loss_spread.mean);
+    let mean_ratio = |c: f64| mean_loss.filter(|_| c > 0.0).map(|l| l / c);
+    ChaosSummary {
+        fraction,
+        loss: loss_spread,
+        capacity_lost: capacity_spread,
+        ratio: mean_ratio(capacity_spread.mean),
+        verdict: Verdict::judge(mean_loss, capacity_spread.mean),
+        capacity_lost_while_burning: burning_spread,
+        ratio_while_burning: mean_ratio(burning_spread.mean),
+        verdict_while_burning: Verdict::judge(mean_loss, burning_spread.mean),
+    }
+}
+
+/// `bench-faults.json` where the configuration says, `bench-faults.md` into the output
+/// directory.
+fn write_outputs(config: &BenchFaultsConfig, bench: &FaultBench) -> Result<(), BenchFaultsError> {
     std::fs::create_dir_all(&config.out_dir).map_err(|source| OutputError {
         path: config.out_dir.clone(),
         source,
@@ -938,13 +989,13 @@ pub fn bench(
             source,
         })?;
     }
-    let json = serde_json::to_vec_pretty(&bench).unwrap_or_default();
+    let json = serde_json::to_vec_pretty(bench).unwrap_or_default();
     write_atomic(&config.json, &json)?;
     write_atomic(
         &config.out_dir.join("bench-faults.md"),
-        table(&bench).as_bytes(),
+        table(bench).as_bytes(),
     )?;
-    Ok(bench)
+    Ok(())
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {
