@@ -17,6 +17,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use benchkit::load_average;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -729,12 +730,6 @@ fn run_line(run: &'static str, seed: u64, report: &Report, wall_s: f64, expected
         wall_s,
         ticks_wall_s: report.wall_s,
     }
-}
-
-fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|s| s.trim().to_string())
-        .unwrap_or_else(|e| format!("unknown ({e})"))
 }
 
 /// Runs the benchmark (every run one after another), writes each run into
