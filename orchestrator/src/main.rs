@@ -230,49 +230,7 @@ fn main() -> anyhow::Result<ExitCode> {
         }
         Command::BenchFaults(args) => {
             bus::logging::init("warn");
-            let mut scenario = args.scenario.load()?;
-            if args.quick {
-                let robots = args
-                    .scenario
-                    .robots
-                    .is_none()
-                    .then(|| scenario.fleet().count.min(20));
-                let ticks = args
-                    .scenario
-                    .ticks
-                    .is_none()
-                    .then(|| scenario.ticks().min(600));
-                scenario = scenario.with_overrides(robots, ticks, None)?;
-            }
-            let out_dir = args.out.unwrap_or_else(|| {
-                let quick = if args.quick { "-quick" } else { "" };
-                PathBuf::from("runs").join(format!("{}-bench-faults{quick}", scenario.name()))
-            });
-            let config = orchestrator::bench::faults::BenchFaultsConfig {
-                base: args.process.config(scenario.clone(), out_dir.clone())?,
-                seeds: args.seeds.unwrap_or(if args.quick { 1 } else { 3 }),
-                per_kind: args.per_kind.unwrap_or(if args.quick { 2 } else { 3 }),
-                chaos: args.chaos,
-                json: args
-                    .json
-                    .unwrap_or_else(|| out_dir.join("bench-faults.json")),
-                out_dir: out_dir.clone(),
-                scenario,
-            };
-            let bench = orchestrator::bench::faults::bench(&config, |r| {
-                eprintln!(
-                    "{:>6} seed {}: {} faults, {} detected, {} recovered, goals lost {}, restarts {}, prevented {:.3}, {:.1} s",
-                    r.run, r.seed, r.faults, r.detected, r.recovered, r.goals_lost, r.restarts, r.prevented, r.wall_s
-                );
-            })
-            .context("bench-faults failed")?;
-            print!("{}", orchestrator::bench::faults::table(&bench));
-            println!(
-                "results in {} and {}",
-                out_dir.display(),
-                config.json.display()
-            );
-            Ok(ExitCode::SUCCESS)
+            bench_faults(args).map(|()| ExitCode::SUCCESS)
         }
         Command::BenchPeer(args) => {
             bus::logging::init("warn");
@@ -411,6 +369,52 @@ fn compare(args: CompareArgs) -> anyhow::Result<()> {
     .context("comparison failed")?;
     print!("{}", orchestrator::bench::compare::table(&comparison));
     println!("results in {}", out_dir.display());
+    Ok(())
+}
+
+fn bench_faults(args: BenchFaultsArgs) -> anyhow::Result<()> {
+    let mut scenario = args.scenario.load()?;
+    if args.quick {
+        let robots = args
+            .scenario
+            .robots
+            .is_none()
+            .then(|| scenario.fleet().count.min(20));
+        let ticks = args
+            .scenario
+            .ticks
+            .is_none()
+            .then(|| scenario.ticks().min(600));
+        scenario = scenario.with_overrides(robots, ticks, None)?;
+    }
+    let out_dir = args.out.unwrap_or_else(|| {
+        let quick = if args.quick { "-quick" } else { "" };
+        PathBuf::from("runs").join(format!("{}-bench-faults{quick}", scenario.name()))
+    });
+    let config = orchestrator::bench::faults::BenchFaultsConfig {
+        base: args.process.config(scenario.clone(), out_dir.clone())?,
+        seeds: args.seeds.unwrap_or(if args.quick { 1 } else { 3 }),
+        per_kind: args.per_kind.unwrap_or(if args.quick { 2 } else { 3 }),
+        chaos: args.chaos,
+        json: args
+            .json
+            .unwrap_or_else(|| out_dir.join("bench-faults.json")),
+        out_dir: out_dir.clone(),
+        scenario,
+    };
+    let bench = orchestrator::bench::faults::bench(&config, |r| {
+        eprintln!(
+            "{:>6} seed {}: {} faults, {} detected, {} recovered, goals lost {}, restarts {}, prevented {:.3}, {:.1} s",
+            r.run, r.seed, r.faults, r.detected, r.recovered, r.goals_lost, r.restarts, r.prevented, r.wall_s
+        );
+    })
+    .context("bench-faults failed")?;
+    print!("{}", orchestrator::bench::faults::table(&bench));
+    println!(
+        "results in {} and {}",
+        out_dir.display(),
+        config.json.display()
+    );
     Ok(())
 }
 

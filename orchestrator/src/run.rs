@@ -190,29 +190,8 @@ fn build_report(
     leftovers: LeftoverCount,
 ) -> Report {
     let scenario = &config.scenario;
-    let threats: Vec<ThreatLine> = world
-        .threats()
-        .into_iter()
-        .map(|t| ThreatLine {
-            id: t.id,
-            fire_type: scenario
-                .fire_types()
-                .get(t.fire_type)
-                .map(|f| f.name.clone())
-                .unwrap_or_default(),
-            appeared_tick: t.appeared_tick,
-            removed_tick: t.removed_tick,
-            danger: t.danger,
-        })
-        .collect();
+    let threats = threat_lines(scenario, world);
     let reports: Vec<&RobotReport> = m.last_report.iter().flatten().collect();
-    let mut rss: Vec<f64> = reports.iter().map(|r| r.rss_kib as f64 / 1024.0).collect();
-    rss.sort_by(f64::total_cmp);
-    let robot_resources = RobotResources {
-        cpu_s_total: reports.iter().map(|r| r.cpu_time_us as f64 / 1e6).sum(),
-        rss_mib_p50: rss.get(rss.len() / 2).copied().unwrap_or(0.0),
-        rss_mib_max: rss.last().copied().unwrap_or(0.0),
-    };
     let mut control = Latency::new();
     for us in m.control.values() {
         control.record_us(*us);
@@ -266,19 +245,8 @@ fn build_report(
             missed_ticks: m.analyzer_missed,
         },
         control_latency_ms: control.percentiles(),
-        bus: BusHealth {
-            rejected: m.rejected_here
-                + reports.iter().map(|r| r.rejected).sum::<u64>()
-                + analyzer.map_or(0, |a| a.rejected)
-                + m.planner_rejected,
-            dropped: m.dropped_here
-                + reports.iter().map(|r| r.dropped).sum::<u64>()
-                + analyzer.map_or(0, |a| a.dropped)
-                + m.planner_dropped,
-            missed_ticks: m.missed_ticks,
-            dead_nodes_swept: m.dead_nodes_swept,
-        },
-        robot_resources,
+        bus: bus_health(m, &reports),
+        robot_resources: robot_resources(&reports),
         faults: m.faults.clone(),
         corrupted: m
             .corrupted
@@ -295,5 +263,53 @@ fn build_report(
         robots_alive: world.active_robots(),
         interrupted: m.interrupted,
         leftovers,
+    }
+}
+
+/// Every threat of the run with its fire type's name.
+fn threat_lines(scenario: &Scenario, world: &World) -> Vec<ThreatLine> {
+    world
+        .threats()
+        .into_iter()
+        .map(|t| ThreatLine {
+            id: t.id,
+            fire_type: scenario
+                .fire_types()
+                .get(t.fire_type)
+                .map(|f| f.name.clone())
+                .unwrap_or_default(),
+            appeared_tick: t.appeared_tick,
+            removed_tick: t.removed_tick,
+            danger: t.danger,
+        })
+        .collect()
+}
+
+/// The robots' CPU and memory from their last reports.
+fn robot_resources(reports: &[&RobotReport]) -> RobotResources {
+    let mut rss: Vec<f64> = reports.iter().map(|r| r.rss_kib as f64 / 1024.0).collect();
+    rss.sort_by(f64::total_cmp);
+    RobotResources {
+        cpu_s_total: reports.iter().map(|r| r.cpu_time_us as f64 / 1e6).sum(),
+        rss_mib_p50: rss.get(rss.len() / 2).copied().unwrap_or(0.0),
+        rss_mib_max: rss.last().copied().unwrap_or(0.0),
+    }
+}
+
+/// Samples rejected and dropped by every process (the orchestrator's ports, the robots' last
+/// reports, the Analyzer's last status, the planner's last assignment), and missed ticks.
+fn bus_health(m: &Measured, reports: &[&RobotReport]) -> BusHealth {
+    let analyzer = m.analyzer.as_ref();
+    BusHealth {
+        rejected: m.rejected_here
+            + reports.iter().map(|r| r.rejected).sum::<u64>()
+            + analyzer.map_or(0, |a| a.rejected)
+            + m.planner_rejected,
+        dropped: m.dropped_here
+            + reports.iter().map(|r| r.dropped).sum::<u64>()
+            + analyzer.map_or(0, |a| a.dropped)
+            + m.planner_dropped,
+        missed_ticks: m.missed_ticks,
+        dead_nodes_swept: m.dead_nodes_swept,
     }
 }

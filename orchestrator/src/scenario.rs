@@ -899,18 +899,49 @@ fn check(raw: &RawScenario, overrides: Overrides) -> Result<Checked, Invalid> {
         width: raw.arena.width.0,
         height: raw.arena.height.0,
     };
-    let outside = |p: Point| {
-        format!(
-            "({}, {}) lies outside the arena [0, {}] × [0, {}]",
-            p.x, p.y, arena.width, arena.height
-        )
-    };
+    let obstacles = check_obstacles(raw, arena)?;
+    // Suppression first: fire intensities are checked against its threshold.
+    let suppression = check_suppression(raw)?;
+    let fire_types = check_fire_types(raw, arena, suppression)?;
+    let names: Vec<&str> = fire_types.iter().map(|f| f.name.as_str()).collect();
+    let fleet = check_fleet(raw, arena, &names, overrides)?;
+    let fires = check_fires(raw, arena, &names, suppression)?;
+    check_planning(raw)?;
 
+    Ok(Checked {
+        name: raw.name.clone(),
+        seed: raw.seed,
+        ticks: raw.ticks,
+        dt: raw.dt.0,
+        arena,
+        obstacles,
+        fleet,
+        fire_types,
+        fires,
+        suppression,
+        planning: Planning {
+            epoch_ticks: raw.planning.epoch_ticks,
+            budget: raw.planning.budget.map(|b| b.0),
+            objective: raw.planning.objective,
+        },
+    })
+}
+
+/// Why `p` is not in `arena`.
+fn outside(arena: Arena, p: Point) -> String {
+    format!(
+        "({}, {}) lies outside the arena [0, {}] × [0, {}]",
+        p.x, p.y, arena.width, arena.height
+    )
+}
+
+/// The walls: both ends inside the arena, two distinct ends.
+fn check_obstacles(raw: &RawScenario, arena: Arena) -> Result<Vec<Segment>, Invalid> {
     let mut obstacles = Vec::with_capacity(raw.obstacles.len());
     for (i, o) in raw.obstacles.iter().enumerate() {
-        let p = root.key("obstacles").at(i);
+        let p = FieldPath::root().key("obstacles").at(i);
         for (field, c) in [("from", o.from.0), ("to", o.to.0)] {
-            ensure(arena.contains(c), &p.key(field), || outside(c))?;
+            ensure(arena.contains(c), &p.key(field), || outside(arena, c))?;
         }
         let seg = Segment::new(o.from.0, o.to.0);
         ensure(seg.length() > 0.0, &p, || {
@@ -918,9 +949,12 @@ fn check(raw: &RawScenario, overrides: Overrides) -> Result<Checked, Invalid> {
         })?;
         obstacles.push(seg);
     }
+    Ok(obstacles)
+}
 
-    // Suppression first: fire intensities are checked against its threshold.
-    let sp = root.key("suppression");
+/// The suppression model: a step in (0, 1], a threshold in [0, 1).
+fn check_suppression(raw: &RawScenario) -> Result<SuppressionModel, Invalid> {
+    let sp = FieldPath::root().key("suppression");
     let suppression = SuppressionModel {
         step: raw.suppression.step.0,
         out_below: raw.suppression.out_below.0,
@@ -935,15 +969,23 @@ fn check(raw: &RawScenario, overrides: Overrides) -> Result<Checked, Invalid> {
         &sp.key("out_below"),
         || format!("must be in [0, 1), got {}", suppression.out_below),
     )?;
+    Ok(suppression)
+}
 
-    let fire_types = check_fire_types(raw, arena, suppression)?;
-    let names: Vec<&str> = fire_types.iter().map(|f| f.name.as_str()).collect();
-    let fleet = check_fleet(raw, arena, &names, overrides)?;
-
+/// The scheduled fires: inside the arena, of a known type (`names`), burning above the
+/// suppression threshold; sorted by tick.
+fn check_fires(
+    raw: &RawScenario,
+    arena: Arena,
+    names: &[&str],
+    suppression: SuppressionModel,
+) -> Result<Vec<ScheduledFire>, Invalid> {
     let mut fires = Vec::with_capacity(raw.fires.len());
     for (i, f) in raw.fires.iter().enumerate() {
-        let p = root.key("fires").at(i);
-        ensure(arena.contains(f.at.0), &p.key("at"), || outside(f.at.0))?;
+        let p = FieldPath::root().key("fires").at(i);
+        ensure(arena.contains(f.at.0), &p.key("at"), || {
+            outside(arena, f.at.0)
+        })?;
         let fire_type = names
             .iter()
             .position(|n| *n == f.fire_type)
@@ -976,8 +1018,12 @@ fn check(raw: &RawScenario, overrides: Overrides) -> Result<Checked, Invalid> {
     }
     // Stable: fires of one tick keep their file order, so their ids follow it.
     fires.sort_by_key(|f| f.tick);
+    Ok(fires)
+}
 
-    let pp = root.key("planning");
+/// The planning settings: epochs of at least one tick, a positive budget if one is given.
+fn check_planning(raw: &RawScenario) -> Result<(), Invalid> {
+    let pp = FieldPath::root().key("planning");
     ensure(
         raw.planning.epoch_ticks >= 1,
         &pp.key("epoch_ticks"),
@@ -988,24 +1034,7 @@ fn check(raw: &RawScenario, overrides: Overrides) -> Result<Checked, Invalid> {
             format!("must be positive, got {}", b.0)
         })?;
     }
-
-    Ok(Checked {
-        name: raw.name.clone(),
-        seed: raw.seed,
-        ticks: raw.ticks,
-        dt: raw.dt.0,
-        arena,
-        obstacles,
-        fleet,
-        fire_types,
-        fires,
-        suppression,
-        planning: Planning {
-            epoch_ticks: raw.planning.epoch_ticks,
-            budget: raw.planning.budget.map(|b| b.0),
-            objective: raw.planning.objective,
-        },
-    })
+    Ok(())
 }
 
 fn check_fire_types(
@@ -1118,18 +1147,7 @@ fn check_fleet(
 ) -> Result<Fleet, Invalid> {
     let base = FieldPath::root().key("robots");
     let fleet = &raw.robots;
-    let (min, max) = (fleet.spawn.min.0, fleet.spawn.max.0);
-    let sp = base.key("spawn");
-    ensure(arena.contains(min), &sp.key("min"), || {
-        format!("spawn corner ({}, {}) lies outside the arena", min.x, min.y)
-    })?;
-    ensure(arena.contains(max), &sp.key("max"), || {
-        format!("spawn corner ({}, {}) lies outside the arena", max.x, max.y)
-    })?;
-    ensure(min.x <= max.x && min.y <= max.y, &sp, || {
-        "spawn.min must not exceed spawn.max".to_owned()
-    })?;
-
+    let spawn = check_spawn(fleet, arena, &base.key("spawn"))?;
     let tp = base.key("types");
     ensure(!fleet.types.is_empty(), &tp, || {
         "at least one robot type is needed".to_owned()
@@ -1139,81 +1157,9 @@ fn check_fleet(
     let mut weights = Vec::with_capacity(fleet.types.len());
     let mut types: Vec<RobotType> = Vec::with_capacity(fleet.types.len());
     for (i, t) in fleet.types.iter().enumerate() {
-        let p = tp.at(i);
-        ensure(valid_name(&t.name), &p.key("name"), || {
-            format!(
-                "{:?} is not a usable name: letters, digits, '-', '_' or '.'",
-                t.name
-            )
-        })?;
-        ensure(
-            !types.iter().any(|o| o.name == t.name),
-            &p.key("name"),
-            || format!("robot type `{}` is declared twice", t.name),
-        )?;
-        let weight = match (t.share, t.count) {
-            (Some(_), Some(_)) => {
-                return Err(Invalid::new(
-                    p.key("share"),
-                    "give `share` or `count`, not both",
-                ));
-            }
-            (None, None) => {
-                return Err(Invalid::new(p, "give `share` (a weight) or `count`"));
-            }
-            (Some(s), None) => {
-                ensure(!by_count && s.0 > 0.0, &p.key("share"), || {
-                    format!("must be positive, got {}", s.0)
-                })?;
-                s.0
-            }
-            (None, Some(c)) => {
-                ensure(by_count, &p.key("count"), || {
-                    "all robot types must use `count`, or all `share`".to_owned()
-                })?;
-                f64::from(c)
-            }
-        };
+        let (ty, weight) = check_robot_type(t, &tp.at(i), &types, by_count, half, fire_names)?;
         weights.push(weight);
-        ensure(
-            t.radius.0 > 0.0 && t.radius.0 < half,
-            &p.key("radius"),
-            || {
-                format!(
-                    "must be in (0, {half}) (half the arena's smaller side), got {}",
-                    t.radius.0
-                )
-            },
-        )?;
-        for (field, v) in [
-            ("speed", t.speed.0),
-            ("sensor_range", t.sensor_range.0),
-            ("suppression_range", t.suppression_range.0),
-            ("drain_per_metre", t.drain_per_metre.0),
-            ("drain_per_suppression", t.drain_per_suppression.0),
-        ] {
-            ensure(v >= 0.0, &p.key(field), || {
-                format!("must not be negative, got {v}")
-            })?;
-        }
-        ensure(t.battery.0 > 0.0, &p.key("battery"), || {
-            format!("capacity must be positive, got {}", t.battery.0)
-        })?;
-        let quality = per_fire_type(&t.quality, fire_names, &p.key("quality"))?;
-        let prior = per_fire_type(&t.prior, fire_names, &p.key("prior"))?;
-        types.push(RobotType {
-            name: t.name.clone(),
-            count: 0,
-            radius: t.radius.0,
-            speed: t.speed.0,
-            sensor_range: t.sensor_range.0,
-            suppression_range: t.suppression_range.0,
-            battery: t.battery.0,
-            drain_per_metre: t.drain_per_metre.0,
-            drain_per_suppression: t.drain_per_suppression.0,
-            quality,
-            prior,
-        });
+        types.push(ty);
     }
     if by_count && !overrides.robots {
         let sum: u64 = fleet
@@ -1239,9 +1185,115 @@ fn check_fleet(
     }
     Ok(Fleet {
         count: fleet.count,
-        spawn: Region { min, max },
+        spawn,
         types,
     })
+}
+
+/// The spawn region at `sp`: both corners in the arena, `min` not beyond `max`.
+fn check_spawn(fleet: &RawFleet, arena: Arena, sp: &FieldPath) -> Result<Region, Invalid> {
+    let (min, max) = (fleet.spawn.min.0, fleet.spawn.max.0);
+    ensure(arena.contains(min), &sp.key("min"), || {
+        format!("spawn corner ({}, {}) lies outside the arena", min.x, min.y)
+    })?;
+    ensure(arena.contains(max), &sp.key("max"), || {
+        format!("spawn corner ({}, {}) lies outside the arena", max.x, max.y)
+    })?;
+    ensure(min.x <= max.x && min.y <= max.y, sp, || {
+        "spawn.min must not exceed spawn.max".to_owned()
+    })?;
+    Ok(Region { min, max })
+}
+
+/// One robot type at `p` (its count is set later; `before` are the types declared before it)
+/// and its weight in the fleet: its `share`, or its `count` when every type gives one
+/// (`by_count`). `half` is half the arena's smaller side; `fire_names` the fire types its
+/// qualities and priors must name.
+fn check_robot_type(
+    t: &RawRobotType,
+    p: &FieldPath,
+    before: &[RobotType],
+    by_count: bool,
+    half: f64,
+    fire_names: &[&str],
+) -> Result<(RobotType, f64), Invalid> {
+    ensure(valid_name(&t.name), &p.key("name"), || {
+        format!(
+            "{:?} is not a usable name: letters, digits, '-', '_' or '.'",
+            t.name
+        )
+    })?;
+    ensure(
+        !before.iter().any(|o| o.name == t.name),
+        &p.key("name"),
+        || format!("robot type `{}` is declared twice", t.name),
+    )?;
+    let weight = match (t.share, t.count) {
+        (Some(_), Some(_)) => {
+            return Err(Invalid::new(
+                p.key("share"),
+                "give `share` or `count`, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(Invalid::new(
+                p.clone(),
+                "give `share` (a weight) or `count`",
+            ));
+        }
+        (Some(s), None) => {
+            ensure(!by_count && s.0 > 0.0, &p.key("share"), || {
+                format!("must be positive, got {}", s.0)
+            })?;
+            s.0
+        }
+        (None, Some(c)) => {
+            ensure(by_count, &p.key("count"), || {
+                "all robot types must use `count`, or all `share`".to_owned()
+            })?;
+            f64::from(c)
+        }
+    };
+    ensure(
+        t.radius.0 > 0.0 && t.radius.0 < half,
+        &p.key("radius"),
+        || {
+            format!(
+                "must be in (0, {half}) (half the arena's smaller side), got {}",
+                t.radius.0
+            )
+        },
+    )?;
+    for (field, v) in [
+        ("speed", t.speed.0),
+        ("sensor_range", t.sensor_range.0),
+        ("suppression_range", t.suppression_range.0),
+        ("drain_per_metre", t.drain_per_metre.0),
+        ("drain_per_suppression", t.drain_per_suppression.0),
+    ] {
+        ensure(v >= 0.0, &p.key(field), || {
+            format!("must not be negative, got {v}")
+        })?;
+    }
+    ensure(t.battery.0 > 0.0, &p.key("battery"), || {
+        format!("capacity must be positive, got {}", t.battery.0)
+    })?;
+    let quality = per_fire_type(&t.quality, fire_names, &p.key("quality"))?;
+    let prior = per_fire_type(&t.prior, fire_names, &p.key("prior"))?;
+    let ty = RobotType {
+        name: t.name.clone(),
+        count: 0,
+        radius: t.radius.0,
+        speed: t.speed.0,
+        sensor_range: t.sensor_range.0,
+        suppression_range: t.suppression_range.0,
+        battery: t.battery.0,
+        drain_per_metre: t.drain_per_metre.0,
+        drain_per_suppression: t.drain_per_suppression.0,
+        quality,
+        prior,
+    };
+    Ok((ty, weight))
 }
 
 /// Splits `total` in proportion to `weights` by largest remainder (ties to the earlier type);
