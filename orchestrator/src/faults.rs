@@ -318,6 +318,21 @@ pub struct FaultRecord {
     pub recovered_tick: Option<u32>,
 }
 
+impl FaultRecord {
+    /// `signal` sent to `target` (process `pid`) at the start of `tick`; nothing seen of it yet.
+    pub fn sent(target: Role, pid: u32, signal: FaultSignal, tick: u32) -> Self {
+        Self {
+            target: target.to_string(),
+            pid,
+            signal,
+            tick,
+            detected_tick: None,
+            detect_ms: None,
+            recovered_tick: None,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

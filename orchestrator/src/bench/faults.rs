@@ -1174,36 +1174,28 @@ pub fn table(b: &FaultBench) -> String {
 mod tests {
     use super::*;
 
-    fn record(target: &str, signal: FaultSignal, tick: u32) -> FaultRecord {
-        FaultRecord {
-            target: target.into(),
-            pid: 1,
-            signal,
-            tick,
-            detected_tick: None,
-            detect_ms: None,
-            recovered_tick: None,
-        }
+    fn record(target: Role, signal: FaultSignal, tick: u32) -> FaultRecord {
+        FaultRecord::sent(target, 1, signal, tick)
     }
 
     #[test]
     fn capacity_lost_counts_the_ticks_killed_robots_did_not_live() {
         let faults = [
-            record("robot:1", FaultSignal::Kill, 50),
-            record("robot:2", FaultSignal::Term, 90),
+            record(Role::Robot(1), FaultSignal::Kill, 50),
+            record(Role::Robot(2), FaultSignal::Term, 90),
             // A second fault on a dead robot does not count twice.
-            record("robot:1", FaultSignal::Kill, 70),
+            record(Role::Robot(1), FaultSignal::Kill, 70),
             // A hang and the non-robot processes are no capacity lost.
-            record("robot:3", FaultSignal::Stop, 10),
-            record("analyzer", FaultSignal::Kill, 10),
-            record("planner", FaultSignal::Kill, 10),
+            record(Role::Robot(3), FaultSignal::Stop, 10),
+            record(Role::Analyzer, FaultSignal::Kill, 10),
+            record(Role::Planner, FaultSignal::Kill, 10),
         ];
         // (100 − 50) + (100 − 90) robot-ticks of 10 × 100.
         assert!((capacity_lost(&faults, 10, 100) - 0.06).abs() < 1e-12);
         assert_eq!(capacity_lost(&[], 10, 100), 0.0);
         assert_eq!(capacity_lost(&faults, 0, 100), 0.0);
         // A kill at tick 0 takes the robot's whole run.
-        let whole = [record("robot:0", FaultSignal::Kill, 0)];
+        let whole = [record(Role::Robot(0), FaultSignal::Kill, 0)];
         assert!((capacity_lost(&whole, 4, 100) - 0.25).abs() < 1e-12);
     }
 
@@ -1238,10 +1230,10 @@ mod tests {
         let busy = burning_ticks(&[threat(0, Some(40))], 100);
         let faults = [
             // 30 busy ticks lost.
-            record("robot:0", FaultSignal::Kill, 10),
+            record(Role::Robot(0), FaultSignal::Kill, 10),
             // After the last fire: nothing lost.
-            record("robot:1", FaultSignal::Kill, 60),
-            record("robot:2", FaultSignal::Stop, 0),
+            record(Role::Robot(1), FaultSignal::Kill, 60),
+            record(Role::Robot(2), FaultSignal::Stop, 0),
         ];
         assert!((capacity_lost_while_burning(&faults, 4, &busy) - 30.0 / 160.0).abs() < 1e-12);
         // Counted over the whole run instead: (90 + 40) / 400.
@@ -1360,14 +1352,14 @@ mod tests {
 
     #[test]
     fn kind_rows_summarise_each_kind_in_order() {
-        let mut kill = record("robot:1", FaultSignal::Kill, 100);
+        let mut kill = record(Role::Robot(1), FaultSignal::Kill, 100);
         kill.detected_tick = Some(100);
         kill.detect_ms = Some(2.0);
         kill.recovered_tick = Some(104);
-        let mut kill2 = record("robot:2", FaultSignal::Kill, 200);
+        let mut kill2 = record(Role::Robot(2), FaultSignal::Kill, 200);
         kill2.detected_tick = Some(201);
         kill2.detect_ms = Some(6.0);
-        let mut stop = record("analyzer", FaultSignal::Stop, 300);
+        let mut stop = record(Role::Analyzer, FaultSignal::Stop, 300);
         stop.detected_tick = Some(300);
         stop.detect_ms = Some(301.0);
         stop.recovered_tick = Some(322);

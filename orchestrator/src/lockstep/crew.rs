@@ -308,15 +308,7 @@ mod tests {
     use crate::faults::RestartPolicy;
 
     fn record(role: Role, signal: FaultSignal, tick: u32) -> FaultRecord {
-        FaultRecord {
-            target: role.to_string(),
-            pid: 1,
-            signal,
-            tick,
-            detected_tick: None,
-            detect_ms: None,
-            recovered_tick: None,
-        }
+        FaultRecord::sent(role, 1, signal, tick)
     }
 
     fn on_failure() -> Restart {

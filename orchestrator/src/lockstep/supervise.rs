@@ -54,15 +54,7 @@ impl Lockstep<'_> {
             };
             if self.swarm.signal(fault.target, fault.signal.number()) {
                 tracing::info!(target = %fault.target, pid, signal = %fault.signal, tick, "fault injected");
-                let record = FaultRecord {
-                    target: fault.target.to_string(),
-                    pid,
-                    signal: fault.signal,
-                    tick,
-                    detected_tick: None,
-                    detect_ms: None,
-                    recovered_tick: None,
-                };
+                let record = FaultRecord::sent(fault.target, pid, fault.signal, tick);
                 self.crew.injected(fault.target, record, Instant::now());
             }
         }
