@@ -1,23 +1,8 @@
 //! One swarm run: set up the bus, spawn the processes, drive the clock, write the results.
 //!
-//! # The tick protocol (lockstep)
-//!
-//! 1. The orchestrator publishes frame `t`: one sensing entry per robot, in one shared-memory
-//!    sample, and wakes every robot and the Analyzer.
-//! 2. Each robot reads its own entry (and, first, any new assignment), decides, and publishes
-//!    its report for `t`. The Analyzer takes the reports of `t − 1` (all in its queue: the
-//!    orchestrator had them all before it sent frame `t`), closes that tick, publishes a
-//!    problem if an epoch is due or its lists changed, and answers with its status for `t`.
-//! 3. If a problem went out, the planner solves it and publishes the assignment.
-//! 4. The orchestrator sleeps until every live robot has answered `t`, the Analyzer has
-//!    answered `t`, and the assignment of a problem published at `t` is out, or until the tick
-//!    bound passes (a process that has not answered by then is counted as missed for `t`; a
-//!    robot stands still).
-//! 5. The world steps with the commands; then frame `t + 1`, before which the new assignment
-//!    is already in every robot's queue.
-//!
-//! Every process decides from what it received for the tick alone, so the same seed and
-//! scenario give the same run.
+//! The clock and the supervision of the processes, with the tick protocol, are in
+//! [`lockstep`](crate::lockstep); this module sets a run up around it and writes what it
+//! measured.
 
 use std::path::Path;
 use std::time::{Duration, Instant};

@@ -1,5 +1,5 @@
-//! Collecting one tick's answers from the bus into the [gate](super::gate) and the
-//! [crew](super::crew), and judging who missed the tick.
+//! Collecting one tick's answers from the bus into the gate (`gate.rs`) and the crew
+//! (`crew.rs`), and judging who missed the tick.
 
 use std::time::Instant;
 

@@ -1,12 +1,10 @@
 //! The clock of a run and the supervision of its processes.
 //!
-//! [`drive`] opens the orchestrator's ports and takes a [`Lockstep`] through its phases:
-//! [`spawn`](Lockstep::spawn) the processes, [`handshake`](Lockstep::handshake), then per tick
-//! [`hold_for_restarts`](Lockstep::hold_for_restarts), [`inject`](Lockstep::inject) faults,
-//! [`publish_frame`](Lockstep::publish_frame), [`collect_answers`](Lockstep::collect_answers),
-//! [`judge_missed`](Lockstep::judge_missed), [`step`](Lockstep::step) the world; at the end
-//! [`stop`](Lockstep::stop). Whom a tick waits for and when it closes is the [`gate`]; who is
-//! up, hung or down, and what became of each fault, is the [`crew`].
+//! `drive` opens the orchestrator's ports and takes a `Lockstep` through its phases: `spawn`
+//! the processes, `handshake`, then per tick `hold_for_restarts`, `inject` faults,
+//! `publish_frame`, `collect_answers`, `judge_missed`, `step` the world; at the end `stop`.
+//! Whom a tick waits for and when it closes is the `gate`; who is up, hung or down, and what
+//! became of each fault, is the `crew`.
 //!
 //! # The tick protocol (lockstep)
 //!
