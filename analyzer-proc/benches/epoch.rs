@@ -17,9 +17,9 @@ use bus::{
     FireSeen, MAX_SEEN_FIRES, Meta, NONE, REPORT_TICK, RobotKind, RobotReport, SCHEMA_VERSION,
     Wall, WorldMap,
 };
+use nav::{DistanceField, GridSpec, Map, OccupancyGrid, Point, Segment};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robot_proc::nav::{DistanceField, GridSpec, Map, OccupancyGrid, Segment};
 
 const ROBOTS: u32 = 100;
 
@@ -127,7 +127,7 @@ fn report(
                 f,
             )
         })
-        .filter(|(d, f)| d - f.radius() <= range && walls.line_of_sight(at, f.at))
+        .filter(|(d, f)| d - f.radius() <= range && walls.line_of_sight(pt(at), pt(f.at)))
         .collect();
     seen.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut r = RobotReport {
@@ -162,6 +162,11 @@ fn report(
         r.n_detections += 1;
     }
     r
+}
+
+/// The bench's world keeps its points as tuples.
+fn pt((x, y): (f64, f64)) -> Point {
+    Point::new(x, y)
 }
 
 fn percentile(samples: &mut [f64], q: f64) -> f64 {
@@ -201,8 +206,8 @@ fn main() {
         width: 100.0,
         height: 80.0,
         obstacles: vec![Segment {
-            a: (50.0, 20.0),
-            b: (50.0, 60.0),
+            a: Point::new(50.0, 20.0),
+            b: Point::new(50.0, 60.0),
         }],
     };
     let config = AnalyzerConfig::from_json(CONFIG, "bench").unwrap_or_else(|e| {
@@ -229,7 +234,7 @@ fn main() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut field_ms = Vec::new();
     for _ in 0..15 {
-        let at = (rng.random_range(8.0..92.0), rng.random_range(8.0..72.0));
+        let at = Point::new(rng.random_range(8.0..92.0), rng.random_range(8.0..72.0));
         for _ in 0..5 {
             let t = Instant::now();
             let field = DistanceField::new(shared.clone(), at);
@@ -299,7 +304,7 @@ fn main() {
         let mut astar_sum = 0.0;
         for &p in &positions {
             for f in &fires {
-                astar_sum += shared.path_length(p, f.at).unwrap_or(0.0);
+                astar_sum += shared.path_length(pt(p), pt(f.at)).unwrap_or(0.0);
             }
         }
         let astar_all_pairs_ms = t.elapsed().as_secs_f64() * 1e3;

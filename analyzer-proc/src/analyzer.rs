@@ -12,7 +12,7 @@ use bus::{
     AssignmentHeader, MAX_FIRE_TYPES, MAX_ROBOT_TYPES, MAX_SEEN_FIRES, REPORT_BYE, REPORT_HELLO,
     REPORT_TICK, RobotOrder, RobotReport, SCHEMA_VERSION, SENDER_ANALYZER, WorldMap,
 };
-use robot_proc::nav::{NavError, distance};
+use nav::{NavError, Point, distance};
 
 pub use problem::{Assessment, Ineligible};
 
@@ -334,14 +334,19 @@ impl Analyzer {
         let Some(kind) = self.arena.kind(report.robot_kind) else {
             return;
         };
-        let position = (f64::from(report.position.x), f64::from(report.position.y));
+        let position = Point::new(f64::from(report.position.x), f64::from(report.position.y));
         let detections = report.detections();
         let range = kind.sensor_range - self.config.sensor_margin;
         // With a full detection list, fires beyond the farthest one may have been cut.
         let truncated_beyond = (detections.len() >= MAX_SEEN_FIRES).then(|| {
             detections
                 .iter()
-                .map(|d| distance(position, (f64::from(d.position.x), f64::from(d.position.y))))
+                .map(|d| {
+                    distance(
+                        position,
+                        Point::new(f64::from(d.position.x), f64::from(d.position.y)),
+                    )
+                })
                 .fold(0.0, f64::max)
         });
         let (arena, margin) = (&self.arena, self.config.sight_margin);

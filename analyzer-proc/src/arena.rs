@@ -8,9 +8,7 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use bus::WorldMap;
-use robot_proc::nav::{
-    DistanceField, GridSpec, Map, OccupancyGrid, Point, Segment, segment_distance,
-};
+use nav::{DistanceField, GridSpec, Map, OccupancyGrid, Point, Segment, segment_distance};
 
 use crate::analyzer::AnalyzerError;
 use crate::config::AnalyzerConfig;
@@ -86,8 +84,8 @@ impl Arena {
             .walls()
             .iter()
             .map(|w| Segment {
-                a: (f64::from(w.a.x), f64::from(w.a.y)),
-                b: (f64::from(w.b.x), f64::from(w.b.y)),
+                a: Point::new(f64::from(w.a.x), f64::from(w.a.y)),
+                b: Point::new(f64::from(w.b.x), f64::from(w.b.y)),
             })
             .collect();
         let arena = Map {

@@ -10,7 +10,7 @@
 use std::collections::BTreeMap;
 
 use bus::{FireSeen, UNLIMITED};
-use robot_proc::nav::Point;
+use nav::Point;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{AnalyzerConfig, SuppressionConfig};
@@ -157,7 +157,7 @@ impl GoalList {
         sent_ns: u64,
         config: &AnalyzerConfig,
     ) -> Sighting {
-        let position = (f64::from(seen.position.x), f64::from(seen.position.y));
+        let position = Point::new(f64::from(seen.position.x), f64::from(seen.position.y));
         let radius = f64::from(seen.radius).max(0.0);
         let intensity = f64::from(seen.intensity);
         if let Some(threat) = self.threats.get_mut(&seen.id) {

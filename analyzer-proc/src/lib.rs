@@ -123,9 +123,9 @@ pub use config::{
 };
 pub use estimate::{GrowthEstimate, GrowthRates, Occurrence, QualityDegree};
 pub use goals::{Goal, GoalList, Sighting, Threat};
+pub use nav::DistanceField;
 pub use resources::{ResourceList, Resources};
 pub use reward::{AssignmentError, EpochReward, GoalReward};
-pub use robot_proc::nav::DistanceField;
 pub use robots::{RobotEntry, RobotList, RobotState};
 
 #[cfg(test)]

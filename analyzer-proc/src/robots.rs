@@ -11,7 +11,7 @@
 use std::collections::BTreeMap;
 
 use bus::RobotReport;
-use robot_proc::nav::Point;
+use nav::Point;
 use serde::{Deserialize, Serialize};
 
 /// Where a robot stands in the RobotList.
@@ -191,7 +191,7 @@ impl RobotList {
         if self.is_retired(id) {
             return false;
         }
-        let position = (f64::from(report.position.x), f64::from(report.position.y));
+        let position = Point::new(f64::from(report.position.x), f64::from(report.position.y));
         let entry = self.robots.entry(id).or_insert_with(|| {
             RobotEntry::new(id, report.robot_kind, position, report.tick, fire_types)
         });

@@ -15,11 +15,10 @@ use std::fmt;
 use std::path::Path;
 use std::sync::Arc;
 
+use nav::{Point, Segment};
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 use toml::de::{DeTable, DeValue};
-
-use crate::world::geometry::{Point, Segment};
 
 /// The embedded default scenario: the paper's experiment (100 robots, 5 fires, a wall, 2000
 /// ticks).

@@ -7,9 +7,9 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Parser;
+use nav::{GridSpec, Map, OccupancyGrid, Point, Segment};
 use robot_proc::{
-    Controller, ControllerConfig, GridSpec, Map, OccupancyGrid, Order, ResourceProbe, RobotParams,
-    Segment, Sensing, Status,
+    Controller, ControllerConfig, Order, ResourceProbe, RobotParams, Sensing, Status,
 };
 
 #[derive(Debug, Parser)]
@@ -52,8 +52,8 @@ fn main() -> anyhow::Result<()> {
         width: 100.0,
         height: 100.0,
         obstacles: vec![Segment {
-            a: (50.0, 20.0),
-            b: (50.0, 80.0),
+            a: Point::new(50.0, 20.0),
+            b: Point::new(50.0, 80.0),
         }],
     };
     let params = RobotParams {
@@ -143,10 +143,26 @@ fn measure(
         }),
     });
     let pairs = [
-        ("A* open field, 30 m", (10.0, 10.0), (40.0, 10.0)),
-        ("A* across the wall, 80 m apart", (10.0, 50.0), (90.0, 50.0)),
-        ("A* across the wall, 10 m apart", (45.0, 50.0), (55.0, 50.0)),
-        ("A* corner to corner", (2.0, 2.0), (98.0, 98.0)),
+        (
+            "A* open field, 30 m",
+            Point::new(10.0, 10.0),
+            Point::new(40.0, 10.0),
+        ),
+        (
+            "A* across the wall, 80 m apart",
+            Point::new(10.0, 50.0),
+            Point::new(90.0, 50.0),
+        ),
+        (
+            "A* across the wall, 10 m apart",
+            Point::new(45.0, 50.0),
+            Point::new(55.0, 50.0),
+        ),
+        (
+            "A* corner to corner",
+            Point::new(2.0, 2.0),
+            Point::new(98.0, 98.0),
+        ),
     ];
     for (name, from, to) in pairs {
         let path = grid.plan(from, to).with_context(|| name.to_owned())?;
@@ -163,17 +179,17 @@ fn measure(
     // Controller ticks in closed loop toward a fire behind the wall; ticks that planned are
     // counted apart, so the row shows the cost between plans.
     let mut controller = Controller::with_grid(grid.clone(), params, config, 7, 1)?;
-    let fire = (60.0, 50.0);
+    let fire = Point::new(60.0, 50.0);
     let order = Order::Goal {
         epoch: 0,
         fire: 1,
         position: fire,
     };
-    let mut at = (10.0, 50.0);
+    let mut at = Point::new(10.0, 50.0);
     let (mut steady, mut planning) = (Vec::new(), Vec::new());
     for tick in 0..20_000u64 {
-        let seen = robot_proc::nav::distance(at, fire) <= params.sensor_range
-            && grid.map().line_of_sight(at, fire);
+        let seen =
+            nav::distance(at, fire) <= params.sensor_range && grid.map().line_of_sight(at, fire);
         let sensing = Sensing {
             tick,
             position: at,
@@ -200,9 +216,9 @@ fn measure(
         } else {
             planning.push(ns)
         }
-        at = (
-            at.0 + command.velocity.0 * params.dt,
-            at.1 + command.velocity.1 * params.dt,
+        at = Point::new(
+            at.x + command.velocity.x * params.dt,
+            at.y + command.velocity.y * params.dt,
         );
         if command.status == Status::Suppressing && steady.len() > 2000 {
             break;
@@ -219,7 +235,7 @@ fn measure(
 
     // Exploring with nothing to find: patrol waypoints are chosen and planned as it goes.
     let mut controller = Controller::with_grid(grid.clone(), params, config, 7, 1)?;
-    let mut at = (10.0, 50.0);
+    let mut at = Point::new(10.0, 50.0);
     let (mut steady, mut planning) = (Vec::new(), Vec::new());
     for tick in 0..20_000u64 {
         let sensing = Sensing {
@@ -238,9 +254,9 @@ fn measure(
         } else {
             planning.push(ns)
         }
-        at = (
-            at.0 + command.velocity.0 * params.dt,
-            at.1 + command.velocity.1 * params.dt,
+        at = Point::new(
+            at.x + command.velocity.x * params.dt,
+            at.y + command.velocity.y * params.dt,
         );
     }
     rows.push(Row {

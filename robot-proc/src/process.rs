@@ -8,12 +8,12 @@ use bus::{
     REPORT_BYE, REPORT_HELLO, REPORT_READY, REPORT_TICK, Rejection, RobotReport, RobotSense,
     WaitSet, Wake, WorldMap,
 };
+use nav::{Map, Point, Segment};
 
 use crate::controller::{
     Command, Controller, ControllerConfig, ControllerError, FireSeen, Order, RobotParams, Sensing,
     Status,
 };
-use crate::nav::{Map, Segment};
 use crate::resources::ResourceProbe;
 
 /// Which policy the robot follows.
@@ -268,10 +268,7 @@ impl Robot {
             obstacles: map
                 .walls()
                 .iter()
-                .map(|w| Segment {
-                    a: (w.a.x as f64, w.a.y as f64),
-                    b: (w.b.x as f64, w.b.y as f64),
-                })
+                .map(|w| Segment::new(point(w.a), point(w.b)))
                 .collect(),
         };
         let params = RobotParams {
@@ -315,7 +312,7 @@ impl Robot {
             (Policy::Planner, Some(g)) => Order::Goal {
                 epoch: self.epoch,
                 fire: g.fire,
-                position: (g.position.x as f64, g.position.y as f64),
+                position: point(g.position),
             },
             (Policy::Planner, None) => Order::None { epoch: self.epoch },
         }
@@ -349,7 +346,7 @@ impl Robot {
             (Some(controller), BODY_ACTIVE) => {
                 let sensing = Sensing {
                     tick,
-                    position: (sense.position.x as f64, sense.position.y as f64),
+                    position: point(sense.position),
                     heading: sense.heading as f64,
                     battery: sense.battery as f64 / self.capacity,
                     fires: sense
@@ -357,7 +354,7 @@ impl Robot {
                         .iter()
                         .map(|f| FireSeen {
                             id: f.id,
-                            position: (f.position.x as f64, f.position.y as f64),
+                            position: point(f.position),
                             intensity: f.intensity as f64,
                             radius: f.radius as f64,
                             fire_type: f.fire_type as u16,
@@ -408,7 +405,7 @@ impl Robot {
             cpu_time_us: self.cpu_time_us,
             rss_kib: self.rss_kib,
             status: status_code(command.status),
-            velocity: bus::Point::new(command.velocity.0, command.velocity.1),
+            velocity: bus::Point::new(command.velocity.x, command.velocity.y),
             suppress: command.suppress.unwrap_or(NONE),
             target: command.target.unwrap_or(NONE),
             latency_fire: NONE,
@@ -417,10 +414,15 @@ impl Robot {
     }
 }
 
+/// A point of the bus (`f32`) in the controller's `f64`, exactly.
+fn point(p: bus::Point) -> Point {
+    Point::new(f64::from(p.x), f64::from(p.y))
+}
+
 /// Stand still, do nothing.
 fn idle() -> Command {
     Command {
-        velocity: (0.0, 0.0),
+        velocity: Point::default(),
         suppress: None,
         target: None,
         status: Status::Idle,

@@ -278,7 +278,7 @@ impl Analyzer {
                 weight: *weight,
                 capacity: goal.capacity,
                 fire_type: threat.fire_type,
-                position: bus::Point::new(threat.position.0, threat.position.1),
+                position: bus::Point::new(threat.position.x, threat.position.y),
                 detected_ns: threat.detected_ns,
             };
         }

@@ -1,7 +1,7 @@
 use bus::{ATTEMPT_FAILURE, ATTEMPT_SUCCESS, RobotReport, UNLIMITED};
+use nav::{Point, distance};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robot_proc::nav::distance;
 
 use crate::estimate::logistic_step;
 use crate::testing::*;
@@ -67,6 +67,11 @@ struct MiniWorld {
 
 const TRUTH: [[f64; 2]; 2] = [[0.85, 0.1], [0.15, 0.15]];
 
+/// The mini world keeps its points as tuples.
+fn pt((x, y): (f64, f64)) -> Point {
+    Point::new(x, y)
+}
+
 fn radius_of(fire_type: u32, intensity: f64) -> f64 {
     [6.0, 4.5][fire_type as usize] * intensity.sqrt()
 }
@@ -121,12 +126,12 @@ fn greedy(header: &bus::ProblemHeader, candidates: &[bus::Candidate]) -> Vec<(u3
 /// tick) and the summed epoch rewards.
 fn run_loop(config: AnalyzerConfig, ticks: u64) -> (Analyzer, Vec<(u32, u64)>, f64) {
     let map = paper_map();
-    let sight = robot_proc::nav::Map {
+    let sight = nav::Map {
         width: 100.0,
         height: 80.0,
-        obstacles: vec![robot_proc::nav::Segment {
-            a: (50.0, 20.0),
-            b: (50.0, 60.0),
+        obstacles: vec![nav::Segment {
+            a: Point::new(50.0, 20.0),
+            b: Point::new(50.0, 60.0),
         }],
     };
     let mut a = Analyzer::new(config, &map).unwrap();
@@ -156,11 +161,11 @@ fn run_loop(config: AnalyzerConfig, ticks: u64) -> (Analyzer, Vec<(u32, u64)>, f
                 .iter()
                 .enumerate()
                 .filter(|(_, f)| f.3)
-                .map(|(j, f)| (distance(p, f.1), j))
+                .map(|(j, f)| (distance(pt(p), pt(f.1)), j))
                 .filter(|&(d, j)| {
                     let f = w.fires[j];
                     d - radius_of(f.0, f.2) <= f64::from(k.sensor_range)
-                        && sight.line_of_sight(p, f.1)
+                        && sight.line_of_sight(pt(p), pt(f.1))
                 })
                 .collect();
             seen.sort_by(|x, y| x.0.total_cmp(&y.0));
@@ -195,7 +200,7 @@ fn run_loop(config: AnalyzerConfig, ticks: u64) -> (Analyzer, Vec<(u32, u64)>, f
                 continue;
             }
             let k = kinds()[kind(id as u32) as usize];
-            let gap = distance(robot.0, at) - radius_of(ft, intensity);
+            let gap = distance(pt(robot.0), pt(at)) - radius_of(ft, intensity);
             if gap <= f64::from(k.suppress_range) {
                 let ok = rng.random_bool(TRUTH[kind(id as u32) as usize][ft as usize]);
                 hits[fire as usize] += u32::from(ok);
@@ -207,7 +212,7 @@ fn run_loop(config: AnalyzerConfig, ticks: u64) -> (Analyzer, Vec<(u32, u64)>, f
                 ));
             } else {
                 let step = (f64::from(k.speed_limit) * 0.5).min(gap - 1.0).max(0.0);
-                let d = distance(robot.0, at);
+                let d = distance(pt(robot.0), pt(at));
                 robot.0 = (
                     robot.0.0 + (at.0 - robot.0.0) * step / d,
                     robot.0.1 + (at.1 - robot.0.1) * step / d,

@@ -25,7 +25,7 @@ fn the_resource_list_follows_the_reports() {
         (e.status, e.assignment_epoch, e.last_heard),
         (2, 4, Some(5))
     );
-    assert_eq!(e.position, (12.0, 34.0));
+    assert_eq!(e.position, nav::Point::new(12.0, 34.0));
 }
 
 #[test]

@@ -4,10 +4,10 @@
 //! controllers exist only to measure the scenario; the real ones live in robot-proc and
 //! planner-proc.
 
+use nav::line_of_sight;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::geometry::line_of_sight;
 use super::*;
 
 /// How close to its reach a robot parks before suppressing.

@@ -1,9 +1,9 @@
 //! Fires: intensity in `[0, 1]` growing by a noisy logistic law, knocked down by suppression.
 
+use nav::Point;
 use rand::RngExt;
 use rand_distr::StandardNormal;
 
-use super::geometry::Point;
 use super::streams::{Purpose, stream};
 use crate::scenario::FireType;
 

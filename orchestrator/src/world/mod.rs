@@ -23,7 +23,6 @@
 //! Robot–robot collisions are ignored.
 
 pub mod fire;
-pub mod geometry;
 pub mod robot;
 pub mod sensing;
 mod streams;
@@ -33,7 +32,7 @@ use rand_distr::{Distribution, Poisson};
 
 use crate::scenario::Scenario;
 pub use fire::Fire;
-pub use geometry::{Point, Segment};
+pub use nav::{Point, Segment};
 pub use robot::{AttemptResult, LastSuppression, Robot, RobotStatus};
 pub use sensing::{FireObservation, Sensing};
 use streams::{Purpose, stream};

@@ -1,7 +1,8 @@
 //! Robots as the world sees them: holonomic discs with a speed limit and a battery.
 //! Robot–robot collisions are ignored (robots may overlap); walls and the arena border are not.
 
-use super::geometry::{Point, Segment, move_disc};
+use nav::{Point, Segment, move_disc};
+
 use crate::scenario::RobotType;
 
 /// Whether a robot can act.

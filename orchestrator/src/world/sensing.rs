@@ -2,8 +2,9 @@
 //! edge is within the robot's sensor range and the straight line between the robot's centre
 //! and the fire's centre crosses no wall. Observations are exact (no sensor noise).
 
+use nav::{Point, line_of_sight};
+
 use super::World;
-use super::geometry::{Point, line_of_sight};
 use super::robot::{LastSuppression, Robot, RobotStatus};
 
 /// One seen fire.

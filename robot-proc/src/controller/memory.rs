@@ -2,7 +2,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use crate::nav::{Map, Point, distance};
+use nav::{Map, Point, distance};
 
 use super::Sensing;
 

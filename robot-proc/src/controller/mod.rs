@@ -8,11 +8,11 @@ mod patrol;
 use std::collections::BTreeSet;
 use std::sync::Arc;
 
-use thiserror::Error;
-
-use crate::nav::{
+use nav::{
     GridSpec, Guidance, Map, NavConfig, NavError, Navigator, OccupancyGrid, Point, distance,
 };
+use thiserror::Error;
+
 use memory::FireMemory;
 pub use memory::RememberedFire;
 use patrol::Patrol;
@@ -312,7 +312,7 @@ impl Controller {
 
         let command = if sensing.battery <= self.config.battery_reserve {
             Command {
-                velocity: (0.0, 0.0),
+                velocity: Point::default(),
                 suppress: None,
                 target: None,
                 status: Status::Depleted,
@@ -424,7 +424,7 @@ impl Controller {
             .map(|(id, f)| (distance(here, f.position), id, f.position))
             .collect();
         candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let mut best: Option<(f64, u32, Point, crate::nav::Path)> = None;
+        let mut best: Option<(f64, u32, Point, nav::Path)> = None;
         for (straight, id, at) in candidates {
             if best.as_ref().is_some_and(|b| b.0 <= straight) {
                 break;
@@ -458,7 +458,7 @@ impl Controller {
 
         let standoff = self.standoff(radius);
         let (velocity, moving_status) = if in_sight && gap <= standoff + STANDOFF_SLACK {
-            ((0.0, 0.0), Status::Travelling)
+            (Point::default(), Status::Travelling)
         } else {
             match self.navigator.guide(here, at) {
                 Guidance::Toward(waypoint) => {
@@ -469,8 +469,10 @@ impl Controller {
                     (velocity, Status::Travelling)
                 }
                 // The path ends as close as the walls allow; if that is not in range, say so.
-                Guidance::Arrived if in_range => ((0.0, 0.0), Status::Travelling),
-                Guidance::Arrived | Guidance::Unreachable(_) => ((0.0, 0.0), Status::Unreachable),
+                Guidance::Arrived if in_range => (Point::default(), Status::Travelling),
+                Guidance::Arrived | Guidance::Unreachable(_) => {
+                    (Point::default(), Status::Unreachable)
+                }
             }
         };
         let status = if suppress.is_some() {
@@ -494,7 +496,7 @@ impl Controller {
         } else {
             None
         };
-        let mut velocity = (0.0, 0.0);
+        let mut velocity = Point::default();
         let mut status = Status::Idle;
         // A few attempts: a reached or rejected waypoint is replaced within the same tick.
         for _ in 0..3 {
@@ -543,15 +545,15 @@ impl Controller {
     /// Shortens this tick's move so that it ends on the standoff circle around `fire` instead
     /// of inside it.
     fn stop_at_ring(&self, here: Point, velocity: Point, fire: Point, standoff: f64) -> Point {
-        let speed = velocity.0.hypot(velocity.1);
+        let speed = velocity.norm();
         if speed <= 0.0 {
             return velocity;
         }
-        let u = (velocity.0 / speed, velocity.1 / speed);
-        let d = (here.0 - fire.0, here.1 - fire.1);
+        let u = Point::new(velocity.x / speed, velocity.y / speed);
+        let d = here - fire;
         // |d + u·s| = standoff  ⇔  s² + 2(d·u)s + |d|² − standoff² = 0; take the first crossing.
-        let b = d.0 * u.0 + d.1 * u.1;
-        let c = d.0 * d.0 + d.1 * d.1 - standoff * standoff;
+        let b = d.dot(u);
+        let c = d.dot(d) - standoff * standoff;
         let disc = b * b - c;
         if c <= 0.0 || disc < 0.0 {
             return velocity;
@@ -560,7 +562,7 @@ impl Controller {
         let step = speed * self.params.dt;
         if first >= 0.0 && first < step {
             let k = first / step;
-            (velocity.0 * k, velocity.1 * k)
+            velocity * k
         } else {
             velocity
         }
@@ -569,13 +571,13 @@ impl Controller {
     /// Velocity toward `waypoint` at the speed limit, slowing to land on it exactly so that
     /// corners are never cut.
     fn drive(&self, here: Point, waypoint: Point) -> Point {
-        let (dx, dy) = (waypoint.0 - here.0, waypoint.1 - here.1);
+        let Point { x: dx, y: dy } = waypoint - here;
         let d = dx.hypot(dy);
         if d <= f64::EPSILON {
-            return (0.0, 0.0);
+            return Point::default();
         }
         let speed = self.params.max_speed.min(d / self.params.dt);
-        (dx / d * speed, dy / d * speed)
+        Point::new(dx / d * speed, dy / d * speed)
     }
 }
 
@@ -652,13 +654,13 @@ fn require_finite(value: f64, field: impl FnOnce() -> String) -> Result<(), Tick
 }
 
 fn check_sensing(s: &Sensing) -> Result<(), TickError> {
-    require_finite(s.position.0, || "position.x".into())?;
-    require_finite(s.position.1, || "position.y".into())?;
+    require_finite(s.position.x, || "position.x".into())?;
+    require_finite(s.position.y, || "position.y".into())?;
     require_finite(s.heading, || "heading".into())?;
     require_finite(s.battery, || "battery".into())?;
     for (i, f) in s.fires.iter().enumerate() {
-        require_finite(f.position.0, || format!("fires[{i}].position.x"))?;
-        require_finite(f.position.1, || format!("fires[{i}].position.y"))?;
+        require_finite(f.position.x, || format!("fires[{i}].position.x"))?;
+        require_finite(f.position.y, || format!("fires[{i}].position.y"))?;
         require_finite(f.intensity, || format!("fires[{i}].intensity"))?;
     }
     Ok(())
@@ -666,7 +668,7 @@ fn check_sensing(s: &Sensing) -> Result<(), TickError> {
 
 fn check_order(order: &Order) -> Result<(), TickError> {
     if let Order::Goal { position, .. } = order {
-        for (axis, value) in [("x", position.0), ("y", position.1)] {
+        for (axis, value) in [("x", position.x), ("y", position.y)] {
             if !value.is_finite() {
                 return Err(TickError::Order {
                     field: format!("position.{axis}"),

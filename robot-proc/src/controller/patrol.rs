@@ -7,10 +7,9 @@
 //! ChaCha8 stream keyed by (seed, robot id), so the patrol is a pure function of
 //! (seed, robot id, inputs).
 
+use nav::{OccupancyGrid, Point, distance};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-use crate::nav::{OccupancyGrid, Point, distance};
 
 /// Staleness of a sector never visited, in ticks: dominates any real travel time.
 const NEVER_VISITED: f64 = 1e12;
@@ -55,9 +54,9 @@ impl Patrol {
                 continue;
             };
             let spot = grid.centre(cell);
-            let col = ((spot.0 / size) as usize).min(cols - 1);
-            let row = ((spot.1 / size) as usize).min(rows - 1);
-            let centre = ((col as f64 + 0.5) * size, (row as f64 + 0.5) * size);
+            let col = ((spot.x / size) as usize).min(cols - 1);
+            let row = ((spot.y / size) as usize).min(rows - 1);
+            let centre = Point::new((col as f64 + 0.5) * size, (row as f64 + 0.5) * size);
             let d = distance(spot, centre);
             let slot = &mut sectors[row * cols + col];
             if slot.is_none_or(|(_, best)| d < best) {
@@ -84,8 +83,8 @@ impl Patrol {
     }
 
     fn sector_of(&self, p: Point) -> usize {
-        let col = (p.0 / self.size).floor().clamp(0.0, (self.cols - 1) as f64) as usize;
-        let row = (p.1 / self.size).floor().clamp(0.0, (self.rows - 1) as f64) as usize;
+        let col = (p.x / self.size).floor().clamp(0.0, (self.cols - 1) as f64) as usize;
+        let row = (p.y / self.size).floor().clamp(0.0, (self.rows - 1) as f64) as usize;
         row * self.cols + col
     }
 

@@ -2,7 +2,7 @@
 //! fires within range and line of sight, and shrinks fires under suppression.
 
 use super::*;
-use crate::nav::{Segment, segment_distance, segments_intersect};
+use nav::Segment;
 
 const DT: f64 = 0.1;
 
@@ -21,8 +21,8 @@ fn wall_map() -> Map {
         width: 40.0,
         height: 40.0,
         obstacles: vec![Segment {
-            a: (20.0, 5.0),
-            b: (20.0, 35.0),
+            a: Point::new(20.0, 5.0),
+            b: Point::new(20.0, 35.0),
         }],
     }
 }
@@ -109,21 +109,18 @@ impl World {
 
     /// Applies a command; the move must respect the speed limit and keep off every wall.
     fn apply(&mut self, command: &Command) {
-        let (vx, vy) = command.velocity;
+        let Point { x: vx, y: vy } = command.velocity;
         let speed = vx.hypot(vy);
         assert!(
             speed <= params().max_speed + 1e-9,
             "speed {speed} at tick {}",
             self.tick
         );
-        let next = (self.robot.0 + vx * DT, self.robot.1 + vy * DT);
+        let next = Point::new(self.robot.x + vx * DT, self.robot.y + vy * DT);
+        let step = Segment::new(self.robot, next);
         for s in &self.map.obstacles {
-            assert!(
-                !segments_intersect(self.robot, next, s.a, s.b),
-                "crossed {s:?} at tick {}",
-                self.tick
-            );
-            let d = segment_distance(self.robot, next, s.a, s.b);
+            assert!(!step.intersects(s), "crossed {s:?} at tick {}", self.tick);
+            let d = step.distance_to_segment(s);
             assert!(
                 d >= params().radius - 1e-9,
                 "grazed {s:?} ({d} m) at tick {}",
@@ -131,7 +128,7 @@ impl World {
             );
         }
         self.robot = if self.single_precision {
-            (f64::from(next.0 as f32), f64::from(next.1 as f32))
+            Point::new(f64::from(next.x as f32), f64::from(next.y as f32))
         } else {
             next
         };
@@ -182,8 +179,8 @@ fn controller(map: Map, robot_id: u32, seed: u64) -> Controller {
 
 #[test]
 fn planner_goal_behind_a_wall_is_reached_and_extinguished() {
-    let fire = (7, (30.0, 20.0));
-    let mut world = World::new(wall_map(), (10.0, 20.0), &[fire]);
+    let fire = (7, Point::new(30.0, 20.0));
+    let mut world = World::new(wall_map(), Point::new(10.0, 20.0), &[fire]);
     let mut c = controller(wall_map(), 0, 1);
     let order = Order::Goal {
         epoch: 3,
@@ -223,8 +220,8 @@ fn planner_goal_behind_a_wall_is_reached_and_extinguished() {
 
 #[test]
 fn a_wide_fire_is_worked_from_outside_its_edge() {
-    let fire = (7, (30.0, 20.0));
-    let mut world = World::new(open_map(), (5.0, 20.0), &[fire]);
+    let fire = (7, Point::new(30.0, 20.0));
+    let mut world = World::new(open_map(), Point::new(5.0, 20.0), &[fire]);
     world.fires[0].radius = 4.0;
     let mut c = controller(open_map(), 0, 1);
     let order = Order::Nearest;
@@ -246,8 +243,8 @@ fn a_wide_fire_is_worked_from_outside_its_edge() {
 
 #[test]
 fn single_precision_positions_do_not_cause_replanning_churn() {
-    let fire = (7, (30.0, 20.0));
-    let mut world = World::new(wall_map(), (10.0, 20.0), &[fire]);
+    let fire = (7, Point::new(30.0, 20.0));
+    let mut world = World::new(wall_map(), Point::new(10.0, 20.0), &[fire]);
     world.single_precision = true;
     world.suppression_rate = 0.05; // a long suppression phase at the standoff ring
     let mut c = controller(wall_map(), 0, 1);
@@ -270,7 +267,7 @@ fn single_precision_positions_do_not_cause_replanning_churn() {
     );
     let moving_while_suppressing = log
         .iter()
-        .filter(|c| c.status == Status::Suppressing && c.velocity != (0.0, 0.0))
+        .filter(|c| c.status == Status::Suppressing && c.velocity != Point::new(0.0, 0.0))
         .count();
     assert!(
         moving_while_suppressing <= 10,
@@ -280,8 +277,8 @@ fn single_precision_positions_do_not_cause_replanning_churn() {
 
 #[test]
 fn nearest_policy_discovers_reaches_and_suppresses_fires() {
-    let fires = [(1, (30.0, 30.0)), (2, (32.0, 8.0))];
-    let mut world = World::new(wall_map(), (5.0, 5.0), &fires);
+    let fires = [(1, Point::new(30.0, 30.0)), (2, Point::new(32.0, 8.0))];
+    let mut world = World::new(wall_map(), Point::new(5.0, 5.0), &fires);
     let mut c = controller(wall_map(), 3, 42);
     let log = world.run(&mut c, Order::Nearest, 20_000, |w| w.fires.is_empty());
     assert!(
@@ -301,9 +298,9 @@ fn nearest_policy_discovers_reaches_and_suppresses_fires() {
 
 #[test]
 fn nearest_means_nearest_by_path_not_through_walls() {
-    let here = (18.0, 20.0);
-    let behind_wall = (22.0, 20.0); // 4 m straight, ~30 m around the wall
-    let in_the_open = (12.0, 20.0); // 6 m, clear
+    let here = Point::new(18.0, 20.0);
+    let behind_wall = Point::new(22.0, 20.0); // 4 m straight, ~30 m around the wall
+    let in_the_open = Point::new(12.0, 20.0); // 6 m, clear
     let fires = vec![
         FireSeen {
             id: 1,
@@ -339,14 +336,14 @@ fn nearest_switches_to_a_newly_found_nearer_fire_but_not_while_suppressing() {
     let mut c = controller(open_map(), 0, 0);
     let far = FireSeen {
         id: 1,
-        position: (30.0, 10.0),
+        position: Point::new(30.0, 10.0),
         intensity: 1.0,
         radius: 0.0,
         fire_type: 0,
     };
     let near = FireSeen {
         id: 2,
-        position: (12.0, 10.0),
+        position: Point::new(12.0, 10.0),
         intensity: 1.0,
         radius: 0.0,
         fire_type: 0,
@@ -360,13 +357,13 @@ fn nearest_switches_to_a_newly_found_nearer_fire_but_not_while_suppressing() {
     };
     // The far fire is in view of a long-range sensing (built by hand), then the near one appears.
     assert_eq!(
-        c.tick(&at(0, (10.0, 10.0), vec![far]), &Order::Nearest)
+        c.tick(&at(0, Point::new(10.0, 10.0), vec![far]), &Order::Nearest)
             .unwrap()
             .target,
         Some(1)
     );
     assert_eq!(
-        c.tick(&at(1, (10.1, 10.0), vec![near]), &Order::Nearest)
+        c.tick(&at(1, Point::new(10.1, 10.0), vec![near]), &Order::Nearest)
             .unwrap()
             .target,
         Some(2)
@@ -374,20 +371,23 @@ fn nearest_switches_to_a_newly_found_nearer_fire_but_not_while_suppressing() {
     // Suppressing fire 2; a nearer-looking fire 3 appearing does not pull it away.
     let other = FireSeen {
         id: 3,
-        position: (10.0, 12.5),
+        position: Point::new(10.0, 12.5),
         intensity: 1.0,
         radius: 0.0,
         fire_type: 0,
     };
     let cmd = c
-        .tick(&at(2, (10.5, 10.0), vec![near]), &Order::Nearest)
+        .tick(&at(2, Point::new(10.5, 10.0), vec![near]), &Order::Nearest)
         .unwrap();
     assert_eq!(
         (cmd.target, cmd.suppress, cmd.status),
         (Some(2), Some(2), Status::Suppressing)
     );
     let cmd = c
-        .tick(&at(3, (10.5, 10.0), vec![near, other]), &Order::Nearest)
+        .tick(
+            &at(3, Point::new(10.5, 10.0), vec![near, other]),
+            &Order::Nearest,
+        )
         .unwrap();
     assert_eq!(cmd.target, Some(2));
 }
@@ -397,7 +397,7 @@ fn memory_keeps_fires_out_of_view_and_drops_those_that_are_gone() {
     let mut c = controller(wall_map(), 0, 0);
     let fire = FireSeen {
         id: 9,
-        position: (15.0, 10.0),
+        position: Point::new(15.0, 10.0),
         intensity: 1.0,
         radius: 0.0,
         fire_type: 2,
@@ -409,7 +409,7 @@ fn memory_keeps_fires_out_of_view_and_drops_those_that_are_gone() {
         battery: 1.0,
         fires,
     };
-    c.tick(&at(0, (10.0, 10.0), vec![fire]), &Order::Nearest)
+    c.tick(&at(0, Point::new(10.0, 10.0), vec![fire]), &Order::Nearest)
         .unwrap();
     assert_eq!(
         c.remembered_fires()
@@ -418,15 +418,17 @@ fn memory_keeps_fires_out_of_view_and_drops_those_that_are_gone() {
         vec![(9, 2)]
     );
     // Out of sensor range: still remembered, still the target.
-    let cmd = c.tick(&at(1, (3.0, 3.0), vec![]), &Order::Nearest).unwrap();
+    let cmd = c
+        .tick(&at(1, Point::new(3.0, 3.0), vec![]), &Order::Nearest)
+        .unwrap();
     assert_eq!(cmd.target, Some(9));
     // Within range but behind the wall: cannot tell, keeps it.
-    c.tick(&at(2, (22.0, 10.0), vec![]), &Order::Nearest)
+    c.tick(&at(2, Point::new(22.0, 10.0), vec![]), &Order::Nearest)
         .unwrap();
     assert_eq!(c.remembered_fires().count(), 1);
     // In clear view within range and not seen: it is gone.
     let cmd = c
-        .tick(&at(3, (12.0, 10.0), vec![]), &Order::Nearest)
+        .tick(&at(3, Point::new(12.0, 10.0), vec![]), &Order::Nearest)
         .unwrap();
     assert_eq!(c.remembered_fires().count(), 0);
     assert_eq!((cmd.target, cmd.status), (None, Status::Exploring));
@@ -434,14 +436,16 @@ fn memory_keeps_fires_out_of_view_and_drops_those_that_are_gone() {
     let order = Order::Goal {
         epoch: 1,
         fire: 9,
-        position: (15.0, 10.0),
+        position: Point::new(15.0, 10.0),
     };
-    let cmd = c.tick(&at(4, (12.0, 10.0), vec![]), &order).unwrap();
+    let cmd = c
+        .tick(&at(4, Point::new(12.0, 10.0), vec![]), &order)
+        .unwrap();
     assert_eq!((cmd.target, cmd.status), (None, Status::Exploring));
 }
 
 fn patrol_trace(robot_id: u32, seed: u64, ticks: usize) -> Vec<Point> {
-    let mut world = World::new(wall_map(), (5.0, 5.0), &[]);
+    let mut world = World::new(wall_map(), Point::new(5.0, 5.0), &[]);
     let mut c = controller(wall_map(), robot_id, seed);
     let mut trace = Vec::with_capacity(ticks);
     for _ in 0..ticks {
@@ -465,7 +469,7 @@ fn exploration_is_deterministic_per_seed_and_robot() {
 fn exploration_covers_the_arena() {
     // 40 m arena, 8 m sectors: 25 sectors. At 0.1 m per tick a sweep is a few thousand ticks.
     let trace = patrol_trace(0, 5, 12_000);
-    let quadrant = |p: &Point| usize::from(p.0 >= 20.0) + 2 * usize::from(p.1 >= 20.0);
+    let quadrant = |p: &Point| usize::from(p.x >= 20.0) + 2 * usize::from(p.y >= 20.0);
     let first_visit: Vec<Option<usize>> = (0..4)
         .map(|q| trace.iter().position(|p| quadrant(p) == q))
         .collect();
@@ -475,7 +479,7 @@ fn exploration_covers_the_arena() {
     );
     let mut seen = [[false; 5]; 5];
     for p in &trace {
-        seen[((p.1 / 8.0) as usize).min(4)][((p.0 / 8.0) as usize).min(4)] = true;
+        seen[((p.y / 8.0) as usize).min(4)][((p.x / 8.0) as usize).min(4)] = true;
     }
     let covered = seen.iter().flatten().filter(|&&s| s).count();
     assert!(covered >= 24, "only {covered} of 25 sectors visited");
@@ -483,14 +487,18 @@ fn exploration_covers_the_arena() {
 
 #[test]
 fn depleted_battery_stops_the_robot() {
-    let mut world = World::new(open_map(), (10.0, 10.0), &[(1, (14.0, 10.0))]);
+    let mut world = World::new(
+        open_map(),
+        Point::new(10.0, 10.0),
+        &[(1, Point::new(14.0, 10.0))],
+    );
     world.battery = 0.01;
     let mut c = controller(open_map(), 0, 0);
     let cmd = c.tick(&world.sense(), &Order::Nearest).unwrap();
     assert_eq!(
         cmd,
         Command {
-            velocity: (0.0, 0.0),
+            velocity: Point::new(0.0, 0.0),
             suppress: None,
             target: None,
             status: Status::Depleted
@@ -504,41 +512,45 @@ fn unreachable_goal_is_reported_and_the_robot_holds() {
     let mut map = open_map();
     map.obstacles.extend([
         Segment {
-            a: (25.0, 25.0),
-            b: (35.0, 25.0),
+            a: Point::new(25.0, 25.0),
+            b: Point::new(35.0, 25.0),
         },
         Segment {
-            a: (35.0, 25.0),
-            b: (35.0, 35.0),
+            a: Point::new(35.0, 25.0),
+            b: Point::new(35.0, 35.0),
         },
         Segment {
-            a: (35.0, 35.0),
-            b: (25.0, 35.0),
+            a: Point::new(35.0, 35.0),
+            b: Point::new(25.0, 35.0),
         },
         Segment {
-            a: (25.0, 35.0),
-            b: (25.0, 25.0),
+            a: Point::new(25.0, 35.0),
+            b: Point::new(25.0, 25.0),
         },
     ]);
-    let mut world = World::new(map.clone(), (5.0, 5.0), &[(4, (30.0, 30.0))]);
+    let mut world = World::new(
+        map.clone(),
+        Point::new(5.0, 5.0),
+        &[(4, Point::new(30.0, 30.0))],
+    );
     let mut c = controller(map, 0, 0);
     let order = Order::Goal {
         epoch: 0,
         fire: 4,
-        position: (30.0, 30.0),
+        position: Point::new(30.0, 30.0),
     };
     let log = world.run(&mut c, order, 5, |_| false);
     for cmd in log {
         assert_eq!(
             (cmd.status, cmd.target, cmd.velocity),
-            (Status::Unreachable, Some(4), (0.0, 0.0))
+            (Status::Unreachable, Some(4), Point::new(0.0, 0.0))
         );
     }
     // Under the nearest policy the enclosed fire is skipped and the robot explores.
     let seen = Sensing {
         fires: vec![FireSeen {
             id: 4,
-            position: (30.0, 30.0),
+            position: Point::new(30.0, 30.0),
             intensity: 1.0,
             radius: 0.0,
             fire_type: 0,
@@ -554,7 +566,7 @@ fn orders_from_older_epochs_are_ignored() {
     let mut c = controller(open_map(), 0, 0);
     let sensing = Sensing {
         tick: 0,
-        position: (5.0, 5.0),
+        position: Point::new(5.0, 5.0),
         heading: 0.0,
         battery: 1.0,
         fires: vec![],
@@ -562,13 +574,13 @@ fn orders_from_older_epochs_are_ignored() {
     let newer = Order::Goal {
         epoch: 5,
         fire: 1,
-        position: (20.0, 20.0),
+        position: Point::new(20.0, 20.0),
     };
     assert_eq!(c.tick(&sensing, &newer).unwrap().target, Some(1));
     let older = Order::Goal {
         epoch: 4,
         fire: 2,
-        position: (30.0, 30.0),
+        position: Point::new(30.0, 30.0),
     };
     assert_eq!(c.tick(&sensing, &older).unwrap().target, Some(1));
     assert_eq!(c.order(), newer);
@@ -581,12 +593,12 @@ fn malformed_inputs_name_the_field_and_leave_state_alone() {
     let mut c = controller(open_map(), 0, 0);
     let bad = Sensing {
         tick: 0,
-        position: (5.0, 5.0),
+        position: Point::new(5.0, 5.0),
         heading: 0.0,
         battery: 1.0,
         fires: vec![FireSeen {
             id: 1,
-            position: (f64::NAN, 3.0),
+            position: Point::new(f64::NAN, 3.0),
             intensity: 1.0,
             radius: 0.0,
             fire_type: 0,
@@ -604,7 +616,7 @@ fn malformed_inputs_name_the_field_and_leave_state_alone() {
     let order = Order::Goal {
         epoch: 0,
         fire: 1,
-        position: (1.0, f64::INFINITY),
+        position: Point::new(1.0, f64::INFINITY),
     };
     assert!(matches!(
         c.tick(&good, &order),

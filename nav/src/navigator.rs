@@ -1,19 +1,11 @@
-//! Navigation: the arena's geometry, an occupancy grid with A* and path smoothing, and a
-//! [`Navigator`] that follows a path and replans only when the goal moves or the robot is stuck,
-//! so that a tick costs microseconds and a plan is made once per goal change.
-
-mod field;
-mod geometry;
-mod grid;
+//! A [`Navigator`] that follows a path on an occupancy grid and replans only when the goal
+//! moves or the robot is stuck, so that a tick costs microseconds and a plan is made once per
+//! goal change.
 
 use std::sync::Arc;
 
-pub use field::DistanceField;
-pub use geometry::{
-    Map, MapError, Point, Segment, distance, point_segment_distance, segment_distance,
-    segments_intersect,
-};
-pub use grid::{GridSpec, NavError, OccupancyGrid, Path, PlanError};
+use crate::grid::{NavError, OccupancyGrid, Path, PlanError};
+use crate::point::{Point, distance};
 
 /// How a path is followed and when it is replanned.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -241,6 +233,3 @@ impl Navigator {
         }
     }
 }
-
-#[cfg(test)]
-mod tests;

@@ -17,8 +17,8 @@ use std::collections::BinaryHeap;
 use std::fmt;
 use std::sync::Arc;
 
-use super::geometry::{Point, distance};
-use super::grid::{OccupancyGrid, PlanError};
+use crate::grid::{OccupancyGrid, PlanError};
+use crate::point::{Point, distance};
 
 /// The anchor of a cell whose straight leg to the goal itself is clear.
 const GOAL_ANCHOR: u32 = u32::MAX;
@@ -233,7 +233,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
-    use crate::nav::{GridSpec, Map, Segment};
+    use crate::{GridSpec, Map, Segment};
 
     fn grid(map: Map) -> Arc<OccupancyGrid> {
         Arc::new(OccupancyGrid::new(map, GridSpec::for_radius(0.4)).unwrap())
@@ -245,8 +245,8 @@ mod tests {
             width: 100.0,
             height: 80.0,
             obstacles: vec![Segment {
-                a: (50.0, 20.0),
-                b: (50.0, 60.0),
+                a: Point::new(50.0, 20.0),
+                b: Point::new(50.0, 60.0),
             }],
         }
     }
@@ -255,8 +255,8 @@ mod tests {
     /// wall: straight if the segment misses the wall, else via the nearer wall end (a path
     /// must pass beyond one of the ends; the triangle inequality does the rest).
     fn lower_bound(from: Point, to: Point) -> f64 {
-        let (top, bottom) = ((50.0, 60.0), (50.0, 20.0));
-        if crate::nav::segments_intersect(from, to, bottom, top) {
+        let (top, bottom) = (Point::new(50.0, 60.0), Point::new(50.0, 20.0));
+        if Segment::new(from, to).intersects(&Segment::new(bottom, top)) {
             (distance(from, top) + distance(top, to))
                 .min(distance(from, bottom) + distance(bottom, to))
         } else {
@@ -278,10 +278,10 @@ mod tests {
         let (mut detours, mut n) = (0, 0);
         let (mut sum_gap, mut max_over_bound): (f64, f64) = (0.0, 0.0);
         for _ in 0..6 {
-            let goal = (rng.random_range(60.0..95.0), rng.random_range(5.0..75.0));
+            let goal = Point::new(rng.random_range(60.0..95.0), rng.random_range(5.0..75.0));
             let field = DistanceField::new(grid.clone(), goal).unwrap();
             for _ in 0..60 {
-                let from = (rng.random_range(3.0..45.0), rng.random_range(3.0..77.0));
+                let from = Point::new(rng.random_range(3.0..45.0), rng.random_range(3.0..77.0));
                 let a_star = grid.path_length(from, goal).unwrap();
                 let ours = field.distance_from(from).unwrap();
                 let bound = lower_bound(from, goal);
@@ -316,10 +316,10 @@ mod tests {
     #[test]
     fn straight_line_in_the_open_is_exact() {
         let grid = grid(paper_map());
-        let field = DistanceField::new(grid, (80.0, 40.0)).unwrap();
-        let d = field.distance_from((70.0, 45.0)).unwrap();
-        assert!((d - distance((70.0, 45.0), (80.0, 40.0))).abs() < 1e-12);
-        assert_eq!(field.distance_from((80.0, 40.0)).unwrap(), 0.0);
+        let field = DistanceField::new(grid, Point::new(80.0, 40.0)).unwrap();
+        let d = field.distance_from(Point::new(70.0, 45.0)).unwrap();
+        assert!((d - distance(Point::new(70.0, 45.0), Point::new(80.0, 40.0))).abs() < 1e-12);
+        assert_eq!(field.distance_from(Point::new(80.0, 40.0)).unwrap(), 0.0);
     }
 
     #[test]
@@ -327,20 +327,20 @@ mod tests {
         let square = |x0: f64, y0: f64, x1: f64, y1: f64| {
             vec![
                 Segment {
-                    a: (x0, y0),
-                    b: (x1, y0),
+                    a: Point::new(x0, y0),
+                    b: Point::new(x1, y0),
                 },
                 Segment {
-                    a: (x1, y0),
-                    b: (x1, y1),
+                    a: Point::new(x1, y0),
+                    b: Point::new(x1, y1),
                 },
                 Segment {
-                    a: (x1, y1),
-                    b: (x0, y1),
+                    a: Point::new(x1, y1),
+                    b: Point::new(x0, y1),
                 },
                 Segment {
-                    a: (x0, y1),
-                    b: (x0, y0),
+                    a: Point::new(x0, y1),
+                    b: Point::new(x0, y0),
                 },
             ]
         };
@@ -349,17 +349,17 @@ mod tests {
             height: 40.0,
             obstacles: square(20.0, 20.0, 35.0, 35.0),
         });
-        let field = DistanceField::new(grid.clone(), (27.5, 27.5)).unwrap();
+        let field = DistanceField::new(grid.clone(), Point::new(27.5, 27.5)).unwrap();
         assert!(matches!(
-            field.distance_from((5.0, 5.0)),
+            field.distance_from(Point::new(5.0, 5.0)),
             Err(PlanError::Unreachable { .. })
         ));
         assert!(matches!(
-            grid.plan((5.0, 5.0), (27.5, 27.5)),
+            grid.plan(Point::new(5.0, 5.0), Point::new(27.5, 27.5)),
             Err(PlanError::Unreachable { .. })
         ));
-        let inside = field.distance_from((23.0, 31.0)).unwrap();
-        assert!((inside - distance((23.0, 31.0), (27.5, 27.5))).abs() < 1e-9);
+        let inside = field.distance_from(Point::new(23.0, 31.0)).unwrap();
+        assert!((inside - distance(Point::new(23.0, 31.0), Point::new(27.5, 27.5))).abs() < 1e-9);
         // The field covers only the goal's component.
         assert!(field.reached_cells() < grid.free_cells() / 2);
     }
@@ -368,15 +368,20 @@ mod tests {
     fn bad_points_are_errors_not_panics() {
         let grid = grid(paper_map());
         assert!(matches!(
-            DistanceField::new(grid.clone(), (f64::NAN, 1.0)),
+            DistanceField::new(grid.clone(), Point::new(f64::NAN, 1.0)),
             Err(PlanError::NotFinite { which: "to" })
         ));
-        let field = DistanceField::new(grid, (80.0, 40.0)).unwrap();
+        let field = DistanceField::new(grid, Point::new(80.0, 40.0)).unwrap();
         assert!(matches!(
-            field.distance_from((1.0, f64::INFINITY)),
+            field.distance_from(Point::new(1.0, f64::INFINITY)),
             Err(PlanError::NotFinite { which: "from" })
         ));
         // Points outside the arena are clamped into it, as in `plan`.
-        assert!(field.distance_from((150.0, 40.0)).unwrap().is_finite());
+        assert!(
+            field
+                .distance_from(Point::new(150.0, 40.0))
+                .unwrap()
+                .is_finite()
+        );
     }
 }

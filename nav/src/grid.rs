@@ -13,7 +13,9 @@ use std::collections::VecDeque;
 use pathfinding::directed::astar::astar;
 use thiserror::Error;
 
-use super::geometry::{Map, MapError, Point, distance, point_segment_distance, segment_distance};
+use crate::map::{Map, MapError};
+use crate::point::{Point, distance};
+use crate::segment::Segment;
 
 /// How the grid is laid over the arena.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,8 +33,8 @@ pub struct GridSpec {
 impl GridSpec {
     /// Defaults for a robot of the given radius: 1 m cells, 0.75 m margin, 3 m snapping.
     /// 1 m cells made A* around a wall 3–13× cheaper than 0.5 m cells on a 100 m arena
-    /// (p50 ratios, three side-by-side runs of `examples/nav_timing.rs`); use 0.5 m cells
-    /// (margin ≥ 0.36 m) for passages narrower than about 2 × (radius + 0.75 m).
+    /// (p50 ratios, three side-by-side runs of robot-proc's `examples/nav_timing.rs`); use
+    /// 0.5 m cells (margin ≥ 0.36 m) for passages narrower than about 2 × (radius + 0.75 m).
     pub fn for_radius(robot_radius: f64) -> Self {
         Self {
             robot_radius,
@@ -108,7 +110,7 @@ pub enum PlanError {
         which: &'static str,
     },
     /// The start is walled in: no free cell in reach of a clear straight line.
-    #[error("no free cell within {max_snap} m of the start {start:?} is in clear sight")]
+    #[error("no free cell within {max_snap} m of the start {start} is in clear sight")]
     StartEnclosed {
         /// The start point.
         start: Point,
@@ -116,7 +118,7 @@ pub enum PlanError {
         max_snap: f64,
     },
     /// No free cell near the goal is connected to the start.
-    #[error("goal {goal:?} cannot be reached from {start:?}")]
+    #[error("goal {goal} cannot be reached from {start}")]
     Unreachable {
         /// The start point.
         start: Point,
@@ -142,7 +144,7 @@ pub struct Path {
 impl Path {
     /// The point the path ends at.
     pub fn end(&self) -> Point {
-        self.waypoints.last().copied().unwrap_or((0.0, 0.0))
+        self.waypoints.last().copied().unwrap_or_default()
     }
 }
 
@@ -206,7 +208,7 @@ impl OccupancyGrid {
         };
         for row in 0..rows {
             for col in 0..cols {
-                let (x, y) = grid.centre_of(col, row);
+                let Point { x, y } = grid.centre_of(col, row);
                 grid.free[row * cols + col] = x >= clearance
                     && y >= clearance
                     && x <= grid.map.width - clearance
@@ -214,14 +216,14 @@ impl OccupancyGrid {
             }
         }
         for segment in &grid.map.obstacles {
-            let (lo_x, hi_x) = (segment.a.0.min(segment.b.0), segment.a.0.max(segment.b.0));
-            let (lo_y, hi_y) = (segment.a.1.min(segment.b.1), segment.a.1.max(segment.b.1));
-            let (c0, r0) = grid.cell_coords((lo_x - clearance, lo_y - clearance));
-            let (c1, r1) = grid.cell_coords((hi_x + clearance, hi_y + clearance));
+            let (lo_x, hi_x) = (segment.a.x.min(segment.b.x), segment.a.x.max(segment.b.x));
+            let (lo_y, hi_y) = (segment.a.y.min(segment.b.y), segment.a.y.max(segment.b.y));
+            let (c0, r0) = grid.cell_coords(Point::new(lo_x - clearance, lo_y - clearance));
+            let (c1, r1) = grid.cell_coords(Point::new(hi_x + clearance, hi_y + clearance));
             for row in r0..=r1 {
                 for col in c0..=c1 {
                     let centre = grid.centre_of(col, row);
-                    if point_segment_distance(centre, segment.a, segment.b) < clearance {
+                    if segment.distance_to(centre) < clearance {
                         grid.free[row * cols + col] = false;
                     }
                 }
@@ -290,14 +292,15 @@ impl OccupancyGrid {
     /// against the segments). Cost: one segment distance per wall.
     pub fn leg_is_clear(&self, p: Point, q: Point) -> bool {
         let c = self.clearance;
-        let (lo_x, hi_x) = (p.0.min(q.0) - c, p.0.max(q.0) + c);
-        let (lo_y, hi_y) = (p.1.min(q.1) - c, p.1.max(q.1) + c);
+        let (lo_x, hi_x) = (p.x.min(q.x) - c, p.x.max(q.x) + c);
+        let (lo_y, hi_y) = (p.y.min(q.y) - c, p.y.max(q.y) + c);
+        let leg = Segment::new(p, q);
         self.map.obstacles.iter().all(|s| {
-            let outside_box = s.a.0.max(s.b.0) < lo_x
-                || s.a.0.min(s.b.0) > hi_x
-                || s.a.1.max(s.b.1) < lo_y
-                || s.a.1.min(s.b.1) > hi_y;
-            outside_box || segment_distance(p, q, s.a, s.b) >= c
+            let outside_box = s.a.x.max(s.b.x) < lo_x
+                || s.a.x.min(s.b.x) > hi_x
+                || s.a.y.max(s.b.y) < lo_y
+                || s.a.y.min(s.b.y) > hi_y;
+            outside_box || leg.distance_to_segment(s) >= c
         })
     }
 
@@ -385,19 +388,19 @@ impl OccupancyGrid {
         out
     }
 
-    pub(super) fn check_point(&self, p: Point, which: &'static str) -> Result<Point, PlanError> {
-        if !(p.0.is_finite() && p.1.is_finite()) {
+    pub(crate) fn check_point(&self, p: Point, which: &'static str) -> Result<Point, PlanError> {
+        if !p.is_finite() {
             return Err(PlanError::NotFinite { which });
         }
-        Ok((
-            p.0.clamp(0.0, self.map.width),
-            p.1.clamp(0.0, self.map.height),
+        Ok(Point::new(
+            p.x.clamp(0.0, self.map.width),
+            p.y.clamp(0.0, self.map.height),
         ))
     }
 
     /// The cell for `p`, moved to the nearest free centre in clear sight if needed (optionally
     /// restricted to one component). Returns the cell and whether it was moved.
-    pub(super) fn snap(&self, p: Point, component: Option<u32>) -> Option<(u32, bool)> {
+    pub(crate) fn snap(&self, p: Point, component: Option<u32>) -> Option<(u32, bool)> {
         let wanted =
             |cell: usize| self.free[cell] && component.is_none_or(|c| self.component[cell] == c);
         let (col0, row0) = self.cell_coords(p);
@@ -446,7 +449,7 @@ impl OccupancyGrid {
 
     /// Free neighbours of a free cell with their move cost; diagonals need both side cells
     /// free so the robot never cuts a wall's corner.
-    pub(super) fn successors(&self, cell: u32) -> impl Iterator<Item = (u32, u64)> + '_ {
+    pub(crate) fn successors(&self, cell: u32) -> impl Iterator<Item = (u32, u64)> + '_ {
         let cols = self.cols as i64;
         let rows = self.rows as i64;
         let (col, row) = (cell as i64 % cols, cell as i64 / cols);
@@ -483,10 +486,12 @@ impl OccupancyGrid {
 
     fn centre_of(&self, col: usize, row: usize) -> Point {
         let cell = self.spec.cell_size;
-        ((col as f64 + 0.5) * cell, (row as f64 + 0.5) * cell)
+        Point::new((col as f64 + 0.5) * cell, (row as f64 + 0.5) * cell)
     }
 
-    pub(crate) fn centre(&self, cell: u32) -> Point {
+    /// Centre of a cell; cells are numbered row by row, `row * columns + column`, in
+    /// `0..columns * rows` ([`dimensions`](Self::dimensions)).
+    pub fn centre(&self, cell: u32) -> Point {
         let cell = cell as usize;
         self.centre_of(cell % self.cols, cell / self.cols)
     }
@@ -494,19 +499,21 @@ impl OccupancyGrid {
     /// Column and row of the cell containing `p`, clamped into the grid.
     fn cell_coords(&self, p: Point) -> (usize, usize) {
         let cell = self.spec.cell_size;
-        let col = (p.0 / cell).floor().clamp(0.0, (self.cols - 1) as f64) as usize;
-        let row = (p.1 / cell).floor().clamp(0.0, (self.rows - 1) as f64) as usize;
+        let col = (p.x / cell).floor().clamp(0.0, (self.cols - 1) as f64) as usize;
+        let row = (p.y / cell).floor().clamp(0.0, (self.rows - 1) as f64) as usize;
         (col, row)
     }
 
     /// Component of the free cell a robot at `p` would start from (after snapping).
-    pub(crate) fn component_from(&self, p: Point) -> Option<u32> {
+    pub fn component_from(&self, p: Point) -> Option<u32> {
         let p = self.check_point(p, "from").ok()?;
         self.snap(p, None)
             .map(|(cell, _)| self.component[cell as usize])
     }
 
-    pub(crate) fn component_of(&self, cell: u32) -> Option<u32> {
+    /// Connected component of a cell (cells of one component reach each other), `None` for a
+    /// blocked cell or one outside the grid.
+    pub fn component_of(&self, cell: u32) -> Option<u32> {
         match self.component.get(cell as usize) {
             Some(&c) if c != NO_COMPONENT => Some(c),
             _ => None,
@@ -520,7 +527,6 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
-    use crate::nav::geometry::Segment;
 
     /// The safety argument itself: every move A* may take, centre to centre, keeps at least the
     /// robot radius from every wall, and diagonal moves never squeeze past a blocked cell.
@@ -536,8 +542,8 @@ mod tests {
             for _ in 0..20 {
                 let obstacles = (0..rng.random_range(1..6))
                     .map(|_| Segment {
-                        a: (rng.random_range(0.0..20.0), rng.random_range(0.0..20.0)),
-                        b: (rng.random_range(0.0..20.0), rng.random_range(0.0..20.0)),
+                        a: Point::new(rng.random_range(0.0..20.0), rng.random_range(0.0..20.0)),
+                        b: Point::new(rng.random_range(0.0..20.0), rng.random_range(0.0..20.0)),
                     })
                     .collect();
                 let grid = OccupancyGrid::new(
@@ -567,7 +573,7 @@ mod tests {
                             assert!(grid.free[(cell as i64 + dr * cols as i64) as usize]);
                         }
                         for s in &grid.map.obstacles {
-                            let d = segment_distance(from, to, s.a, s.b);
+                            let d = Segment::new(from, to).distance_to_segment(s);
                             assert!(
                                 d >= 0.3 - 1e-9,
                                 "move {from:?}->{to:?} passes {d} m from {s:?}"

@@ -12,8 +12,8 @@ fn wall_map() -> Map {
         width: 40.0,
         height: 40.0,
         obstacles: vec![Segment {
-            a: (20.0, 5.0),
-            b: (20.0, 35.0),
+            a: Point::new(20.0, 5.0),
+            b: Point::new(20.0, 35.0),
         }],
     }
 }
@@ -28,19 +28,19 @@ fn assert_path_is_safe(map: &Map, path: &Path) {
     for leg in path.waypoints.windows(2) {
         for (k, s) in map.obstacles.iter().enumerate() {
             assert!(
-                !segments_intersect(leg[0], leg[1], s.a, s.b),
+                !Segment::new(leg[0], leg[1]).intersects(s),
                 "leg {:?}->{:?} crosses wall {k} {s:?}",
                 leg[0],
                 leg[1]
             );
-            let d = segment_distance(leg[0], leg[1], s.a, s.b);
+            let d = Segment::new(leg[0], leg[1]).distance_to_segment(s);
             assert!(
                 d >= RADIUS - 1e-9,
                 "leg {leg:?} passes {d} m from wall {k} {s:?}"
             );
         }
     }
-    for &(x, y) in &path.waypoints {
+    for &Point { x, y } in &path.waypoints {
         assert!((0.0..=map.width).contains(&x) && (0.0..=map.height).contains(&y));
     }
     let length: f64 = path
@@ -55,10 +55,12 @@ fn assert_path_is_safe(map: &Map, path: &Path) {
 fn astar_goes_around_a_wall_with_a_short_smooth_path() {
     let map = wall_map();
     let grid = grid(map.clone());
-    let path = grid.plan((10.0, 20.0), (30.0, 20.0)).unwrap();
+    let path = grid
+        .plan(Point::new(10.0, 20.0), Point::new(30.0, 20.0))
+        .unwrap();
     assert_path_is_safe(&map, &path);
-    assert_eq!(path.waypoints.first(), Some(&(10.0, 20.0)));
-    assert_eq!(path.waypoints.last(), Some(&(30.0, 20.0)));
+    assert_eq!(path.waypoints.first(), Some(&Point::new(10.0, 20.0)));
+    assert_eq!(path.waypoints.last(), Some(&Point::new(30.0, 20.0)));
     assert!(!path.start_snapped && !path.goal_snapped);
     // Around an end of the wall: no shorter than bending exactly `clearance` off the wall's tip,
     // and, once smoothed, no longer than bending at a cell centre next to that point (the grid
@@ -74,7 +76,8 @@ fn astar_goes_around_a_wall_with_a_short_smooth_path() {
     );
     assert!(path.waypoints.len() <= 8, "{:?}", path.waypoints);
     assert_eq!(
-        grid.path_length((10.0, 20.0), (30.0, 20.0)).unwrap(),
+        grid.path_length(Point::new(10.0, 20.0), Point::new(30.0, 20.0))
+            .unwrap(),
         path.length
     );
 }
@@ -86,8 +89,8 @@ fn random_maps_give_safe_paths() {
     for case in 0..150 {
         let mut obstacles = Vec::new();
         for _ in 0..rng.random_range(1..7) {
-            let a = (rng.random_range(0.0..30.0), rng.random_range(0.0..30.0));
-            let b = (rng.random_range(0.0..30.0), rng.random_range(0.0..30.0));
+            let a = Point::new(rng.random_range(0.0..30.0), rng.random_range(0.0..30.0));
+            let b = Point::new(rng.random_range(0.0..30.0), rng.random_range(0.0..30.0));
             obstacles.push(Segment { a, b });
         }
         let map = Map {
@@ -96,8 +99,8 @@ fn random_maps_give_safe_paths() {
             obstacles,
         };
         let grid = grid(map.clone());
-        let from = (rng.random_range(0.0..30.0), rng.random_range(0.0..30.0));
-        let to = (rng.random_range(0.0..30.0), rng.random_range(0.0..30.0));
+        let from = Point::new(rng.random_range(0.0..30.0), rng.random_range(0.0..30.0));
+        let to = Point::new(rng.random_range(0.0..30.0), rng.random_range(0.0..30.0));
         match grid.plan(from, to) {
             Ok(path) => {
                 found += 1;
@@ -124,7 +127,7 @@ fn random_maps_give_safe_paths() {
                 for leg in path.waypoints.windows(2) {
                     for s in &map.obstacles {
                         assert!(
-                            !segments_intersect(leg[0], leg[1], s.a, s.b),
+                            !Segment::new(leg[0], leg[1]).intersects(s),
                             "case {case}: leg {leg:?} crosses {s:?}"
                         );
                     }
@@ -144,66 +147,78 @@ fn enclosed_goal_is_reported_unreachable() {
     let mut map = wall_map();
     map.obstacles.extend([
         Segment {
-            a: (x0, y0),
-            b: (x1, y0),
+            a: Point::new(x0, y0),
+            b: Point::new(x1, y0),
         },
         Segment {
-            a: (x1, y0),
-            b: (x1, y1),
+            a: Point::new(x1, y0),
+            b: Point::new(x1, y1),
         },
         Segment {
-            a: (x1, y1),
-            b: (x0, y1),
+            a: Point::new(x1, y1),
+            b: Point::new(x0, y1),
         },
         Segment {
-            a: (x0, y1),
-            b: (x0, y0),
+            a: Point::new(x0, y1),
+            b: Point::new(x0, y0),
         },
     ]);
     let grid = grid(map);
-    let err = grid.plan((5.0, 5.0), (30.0, 30.0)).unwrap_err();
+    let err = grid
+        .plan(Point::new(5.0, 5.0), Point::new(30.0, 30.0))
+        .unwrap_err();
     assert!(matches!(err, PlanError::Unreachable { .. }), "{err}");
-    assert!(grid.path_length((5.0, 5.0), (30.0, 30.0)).is_err());
+    assert!(
+        grid.path_length(Point::new(5.0, 5.0), Point::new(30.0, 30.0))
+            .is_err()
+    );
     // From inside the box, outside is unreachable too, but the box's inside is fine.
-    assert!(grid.plan((27.0, 27.0), (5.0, 5.0)).is_err());
-    assert!(grid.plan((27.0, 27.0), (33.0, 33.0)).is_ok());
+    assert!(
+        grid.plan(Point::new(27.0, 27.0), Point::new(5.0, 5.0))
+            .is_err()
+    );
+    assert!(
+        grid.plan(Point::new(27.0, 27.0), Point::new(33.0, 33.0))
+            .is_ok()
+    );
 }
 
 #[test]
 fn start_inside_inflated_wall_is_snapped_without_crossing() {
     let map = wall_map();
     let grid = grid(map.clone());
-    let start = (19.9, 20.0); // 0.1 m from the wall, well inside its inflation
+    let start = Point::new(19.9, 20.0); // 0.1 m from the wall, well inside its inflation
     assert!(!grid.is_free_at(start));
-    let path = grid.plan(start, (5.0, 20.0)).unwrap();
+    let path = grid.plan(start, Point::new(5.0, 20.0)).unwrap();
     assert!(path.start_snapped);
     assert_eq!(path.waypoints[0], start);
     assert!(
-        path.waypoints[1].0 < 20.0,
+        path.waypoints[1].x < 20.0,
         "snapped to the wrong side: {:?}",
         path.waypoints
     );
     for leg in path.waypoints.windows(2) {
-        assert!(!segments_intersect(
-            leg[0],
-            leg[1],
-            (20.0, 5.0),
-            (20.0, 35.0)
-        ));
+        assert!(
+            !Segment::new(leg[0], leg[1])
+                .intersects(&Segment::new(Point::new(20.0, 5.0), Point::new(20.0, 35.0)))
+        );
     }
     // Right on the wall's line, the robot still gets out on some side.
-    assert!(grid.plan((20.0, 20.0), (5.0, 20.0)).is_ok());
+    assert!(
+        grid.plan(Point::new(20.0, 20.0), Point::new(5.0, 20.0))
+            .is_ok()
+    );
 }
 
 #[test]
 fn goal_inside_inflated_wall_ends_at_nearest_free_point_in_sight() {
     let map = wall_map();
     let grid = grid(map.clone());
-    let goal = (20.2, 20.0); // a fire burning against the far side of the wall
-    let path = grid.plan((10.0, 20.0), goal).unwrap();
+    let goal = Point::new(20.2, 20.0); // a fire burning against the far side of the wall
+    let path = grid.plan(Point::new(10.0, 20.0), goal).unwrap();
     assert!(path.goal_snapped);
     let end = path.end();
-    assert!(end.0 > 20.0, "ended on the wrong side of the wall: {end:?}");
+    assert!(end.x > 20.0, "ended on the wrong side of the wall: {end:?}");
     assert!(distance(end, goal) <= grid.clearance() + grid.spec().cell_size);
     assert!(map.line_of_sight(end, goal));
     assert_path_is_safe(&map, &path);
@@ -222,7 +237,7 @@ fn grid_settings_that_could_graze_walls_are_rejected() {
         other => panic!("{other:?}"),
     }
     let mut bad = wall_map();
-    bad.obstacles[0].b.1 = f64::INFINITY;
+    bad.obstacles[0].b.y = f64::INFINITY;
     match OccupancyGrid::new(bad, GridSpec::for_radius(RADIUS)) {
         Err(NavError::Map(e)) => assert_eq!(e.field, "obstacles[0].b.y"),
         other => panic!("{other:?}"),
@@ -242,7 +257,7 @@ fn drive(
             Guidance::Toward(w) => {
                 let d = distance(at, w);
                 let k = (step / d).min(1.0);
-                at = (at.0 + (w.0 - at.0) * k, at.1 + (w.1 - at.1) * k);
+                at = Point::new(at.x + (w.x - at.x) * k, at.y + (w.y - at.y) * k);
             }
             Guidance::Arrived => return (at, true),
             Guidance::Unreachable(e) => panic!("{e}"),
@@ -255,21 +270,27 @@ fn drive(
 fn navigator_plans_once_per_goal_and_replans_when_it_moves_or_stalls() {
     let grid = Arc::new(grid(wall_map()));
     let mut nav = Navigator::new(grid, NavConfig::default()).unwrap();
-    let (at, arrived) = drive(&mut nav, (10.0, 20.0), (30.0, 20.0), 0.1, 1000);
+    let (at, arrived) = drive(
+        &mut nav,
+        Point::new(10.0, 20.0),
+        Point::new(30.0, 20.0),
+        0.1,
+        1000,
+    );
     assert!(arrived, "stopped at {at:?}");
-    assert!(distance(at, (30.0, 20.0)) <= NavConfig::default().arrival_tolerance);
+    assert!(distance(at, Point::new(30.0, 20.0)) <= NavConfig::default().arrival_tolerance);
     assert_eq!(nav.plans(), 1, "a fixed goal needs one plan");
 
     // A goal moving less than the threshold keeps the route; more than it replans.
-    nav.guide(at, (30.5, 20.0));
+    nav.guide(at, Point::new(30.5, 20.0));
     assert_eq!(nav.plans(), 1);
-    nav.guide(at, (32.0, 20.0));
+    nav.guide(at, Point::new(32.0, 20.0));
     assert_eq!(nav.plans(), 2);
 
     // A robot that does not move is stuck after `stuck_ticks` and gets a fresh plan.
     let stuck_ticks = NavConfig::default().stuck_ticks;
     for _ in 0..stuck_ticks + 1 {
-        nav.guide((10.0, 20.0), (5.0, 5.0));
+        nav.guide(Point::new(10.0, 20.0), Point::new(5.0, 5.0));
     }
     assert_eq!(
         nav.plans(),
@@ -283,30 +304,30 @@ fn navigator_reports_unreachable_and_retries_only_after_a_wait() {
     let mut map = wall_map();
     map.obstacles.extend([
         Segment {
-            a: (25.0, 25.0),
-            b: (35.0, 25.0),
+            a: Point::new(25.0, 25.0),
+            b: Point::new(35.0, 25.0),
         },
         Segment {
-            a: (35.0, 25.0),
-            b: (35.0, 35.0),
+            a: Point::new(35.0, 25.0),
+            b: Point::new(35.0, 35.0),
         },
         Segment {
-            a: (35.0, 35.0),
-            b: (25.0, 35.0),
+            a: Point::new(35.0, 35.0),
+            b: Point::new(25.0, 35.0),
         },
         Segment {
-            a: (25.0, 35.0),
-            b: (25.0, 25.0),
+            a: Point::new(25.0, 35.0),
+            b: Point::new(25.0, 25.0),
         },
     ]);
     let mut nav = Navigator::new(Arc::new(grid(map)), NavConfig::default()).unwrap();
     for _ in 0..NavConfig::default().stuck_ticks {
         assert!(matches!(
-            nav.guide((5.0, 5.0), (30.0, 30.0)),
+            nav.guide(Point::new(5.0, 5.0), Point::new(30.0, 30.0)),
             Guidance::Unreachable(_)
         ));
     }
     assert_eq!(nav.plans(), 1);
-    nav.guide((5.0, 5.0), (30.0, 30.0));
+    nav.guide(Point::new(5.0, 5.0), Point::new(30.0, 30.0));
     assert_eq!(nav.plans(), 2);
 }
