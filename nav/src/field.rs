@@ -324,30 +324,10 @@ mod tests {
 
     #[test]
     fn a_walled_in_goal_is_unreachable_from_outside_and_reachable_inside() {
-        let square = |x0: f64, y0: f64, x1: f64, y1: f64| {
-            vec![
-                Segment {
-                    a: Point::new(x0, y0),
-                    b: Point::new(x1, y0),
-                },
-                Segment {
-                    a: Point::new(x1, y0),
-                    b: Point::new(x1, y1),
-                },
-                Segment {
-                    a: Point::new(x1, y1),
-                    b: Point::new(x0, y1),
-                },
-                Segment {
-                    a: Point::new(x0, y1),
-                    b: Point::new(x0, y0),
-                },
-            ]
-        };
         let grid = grid(Map {
             width: 40.0,
             height: 40.0,
-            obstacles: square(20.0, 20.0, 35.0, 35.0),
+            obstacles: Segment::rectangle(Point::new(20.0, 20.0), Point::new(35.0, 35.0)).to_vec(),
         });
         let field = DistanceField::new(grid.clone(), Point::new(27.5, 27.5)).unwrap();
         assert!(matches!(

@@ -19,6 +19,18 @@ impl Segment {
         Self { a, b }
     }
 
+    /// The four sides of the axis-aligned rectangle with corners `min` and `max`, counter-clockwise
+    /// from `min`: bottom, right, top, left.
+    pub const fn rectangle(min: Point, max: Point) -> [Segment; 4] {
+        let c = [min, Point::new(max.x, min.y), max, Point::new(min.x, max.y)];
+        [
+            Segment::new(c[0], c[1]),
+            Segment::new(c[1], c[2]),
+            Segment::new(c[2], c[3]),
+            Segment::new(c[3], c[0]),
+        ]
+    }
+
     /// Length in metres.
     pub fn length(&self) -> f64 {
         self.a.distance(self.b)

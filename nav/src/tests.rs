@@ -143,26 +143,11 @@ fn random_maps_give_safe_paths() {
 
 #[test]
 fn enclosed_goal_is_reported_unreachable() {
-    let (x0, y0, x1, y1) = (25.0, 25.0, 35.0, 35.0);
     let mut map = wall_map();
-    map.obstacles.extend([
-        Segment {
-            a: Point::new(x0, y0),
-            b: Point::new(x1, y0),
-        },
-        Segment {
-            a: Point::new(x1, y0),
-            b: Point::new(x1, y1),
-        },
-        Segment {
-            a: Point::new(x1, y1),
-            b: Point::new(x0, y1),
-        },
-        Segment {
-            a: Point::new(x0, y1),
-            b: Point::new(x0, y0),
-        },
-    ]);
+    map.obstacles.extend(Segment::rectangle(
+        Point::new(25.0, 25.0),
+        Point::new(35.0, 35.0),
+    ));
     let grid = grid(map);
     let err = grid
         .plan(Point::new(5.0, 5.0), Point::new(30.0, 30.0))
@@ -302,24 +287,10 @@ fn navigator_plans_once_per_goal_and_replans_when_it_moves_or_stalls() {
 #[test]
 fn navigator_reports_unreachable_and_retries_only_after_a_wait() {
     let mut map = wall_map();
-    map.obstacles.extend([
-        Segment {
-            a: Point::new(25.0, 25.0),
-            b: Point::new(35.0, 25.0),
-        },
-        Segment {
-            a: Point::new(35.0, 25.0),
-            b: Point::new(35.0, 35.0),
-        },
-        Segment {
-            a: Point::new(35.0, 35.0),
-            b: Point::new(25.0, 35.0),
-        },
-        Segment {
-            a: Point::new(25.0, 35.0),
-            b: Point::new(25.0, 25.0),
-        },
-    ]);
+    map.obstacles.extend(Segment::rectangle(
+        Point::new(25.0, 25.0),
+        Point::new(35.0, 35.0),
+    ));
     let mut nav = Navigator::new(Arc::new(grid(map)), NavConfig::default()).unwrap();
     for _ in 0..NavConfig::default().stuck_ticks {
         assert!(matches!(

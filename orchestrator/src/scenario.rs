@@ -112,19 +112,7 @@ impl Arena {
 
     /// The four border walls.
     pub fn boundary(&self) -> [Segment; 4] {
-        let (w, h) = (self.width, self.height);
-        let c = [
-            Point::new(0.0, 0.0),
-            Point::new(w, 0.0),
-            Point::new(w, h),
-            Point::new(0.0, h),
-        ];
-        [
-            Segment::new(c[0], c[1]),
-            Segment::new(c[1], c[2]),
-            Segment::new(c[2], c[3]),
-            Segment::new(c[3], c[0]),
-        ]
+        Segment::rectangle(Point::new(0.0, 0.0), Point::new(self.width, self.height))
     }
 }
 

@@ -236,3 +236,12 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn rectangle_runs_counter_clockwise_from_min() {
+    let [bottom, right, top, left] = Segment::rectangle(p(1.0, 2.0), p(4.0, 6.0));
+    assert_eq!(bottom, Segment::new(p(1.0, 2.0), p(4.0, 2.0)));
+    assert_eq!(right, Segment::new(p(4.0, 2.0), p(4.0, 6.0)));
+    assert_eq!(top, Segment::new(p(4.0, 6.0), p(1.0, 6.0)));
+    assert_eq!(left, Segment::new(p(1.0, 6.0), p(1.0, 2.0)));
+}

@@ -510,24 +510,10 @@ fn depleted_battery_stops_the_robot() {
 #[test]
 fn unreachable_goal_is_reported_and_the_robot_holds() {
     let mut map = open_map();
-    map.obstacles.extend([
-        Segment {
-            a: Point::new(25.0, 25.0),
-            b: Point::new(35.0, 25.0),
-        },
-        Segment {
-            a: Point::new(35.0, 25.0),
-            b: Point::new(35.0, 35.0),
-        },
-        Segment {
-            a: Point::new(35.0, 35.0),
-            b: Point::new(25.0, 35.0),
-        },
-        Segment {
-            a: Point::new(25.0, 35.0),
-            b: Point::new(25.0, 25.0),
-        },
-    ]);
+    map.obstacles.extend(Segment::rectangle(
+        Point::new(25.0, 25.0),
+        Point::new(35.0, 35.0),
+    ));
     let mut world = World::new(
         map.clone(),
         Point::new(5.0, 5.0),
