@@ -56,10 +56,11 @@ impl Segment {
     /// segment, or a collinear overlap (touching counts: a wall end grazing a sight line still
     /// blocks it).
     ///
-    /// The ends of each segment lying on different sides of (or one on) the other's line is a
-    /// crossing; only when an orientation is exactly zero is the bounding box consulted.
-    /// Symmetric: `s.intersects(&t) == t.intersects(&s)` bit for bit (the same four
-    /// orientations, the same rule).
+    /// Decided by sides first: each segment's ends on different sides of the other's line (one
+    /// of them may lie on it) is a meeting. Otherwise only an end lying exactly on the other's
+    /// line can meet it, which its bounding box decides (collinear cases). Symmetric:
+    /// `s.intersects(&t) == t.intersects(&s)` bit for bit (the same four orientations, the
+    /// same rule).
     pub fn intersects(&self, other: &Segment) -> bool {
         let o1 = orientation(self.a, self.b, other.a);
         let o2 = orientation(self.a, self.b, other.b);

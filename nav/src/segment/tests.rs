@@ -163,6 +163,20 @@ proptest! {
         prop_assert_eq!(ours, naive_intersects(p1, p2, q1, q2));
     }
 
+    /// The same on one line: four points `base + k·dir` (collinear overlaps, shared ends, gaps,
+    /// zero-length segments), where only the bounding-box tests decide.
+    #[test]
+    fn intersects_is_exact_on_a_line(
+        base in small(),
+        dir in (-3i64..=3, -3i64..=3),
+        k in proptest::array::uniform4(-4i64..=4),
+    ) {
+        let at = |k: i64| (base.0 + k * dir.0, base.1 + k * dir.1);
+        let (p1, p2, q1, q2) = (at(k[0]), at(k[1]), at(k[2]), at(k[3]));
+        let ours = crosses(lattice(p1), lattice(p2), lattice(q1), lattice(q2));
+        prop_assert_eq!(ours, naive_intersects(p1, p2, q1, q2));
+    }
+
     /// Line of sight is "meets no wall", on the same exact lattice.
     #[test]
     fn line_of_sight_is_no_wall_met(
