@@ -14,8 +14,8 @@ use std::time::Instant;
 
 use analyzer_proc::{Analyzer, AnalyzerConfig};
 use bus::{
-    FireSeen, MAX_SEEN_FIRES, Meta, NONE, REPORT_TICK, RobotKind, RobotReport, SCHEMA_VERSION,
-    Wall, WorldMap,
+    FireSeen, MAX_SEEN_FIRES, Meta, NONE, ReportKind, RobotKind, RobotReport, SCHEMA_VERSION, Wall,
+    WorldMap,
 };
 use nav::{DistanceField, GridSpec, Map, OccupancyGrid, Point, Segment};
 use rand::{RngExt, SeedableRng};
@@ -138,7 +138,7 @@ fn report(
             sent_ns: tick * 1_000_000,
         },
         tick,
-        kind: REPORT_TICK,
+        kind: ReportKind::TICK,
         robot_kind: k,
         position: bus::Point::new(at.0, at.1),
         battery: 250.0,

@@ -8,9 +8,8 @@ mod snapshot;
 use std::collections::BTreeMap;
 
 use bus::{
-    ATTEMPT_CROWDED_OUT, ATTEMPT_FAILURE, ATTEMPT_REFUSED, ATTEMPT_SUCCESS, AnalyzerStatus,
-    AssignmentHeader, MAX_FIRE_TYPES, MAX_ROBOT_TYPES, MAX_SEEN_FIRES, REPORT_BYE, REPORT_HELLO,
-    REPORT_TICK, RobotOrder, RobotReport, SCHEMA_VERSION, SENDER_ANALYZER, WorldMap,
+    AnalyzerStatus, AssignmentHeader, AttemptOutcome, MAX_FIRE_TYPES, MAX_ROBOT_TYPES,
+    MAX_SEEN_FIRES, ReportKind, RobotOrder, RobotReport, SCHEMA_VERSION, SENDER_ANALYZER, WorldMap,
 };
 use nav::{NavError, Point, distance};
 
@@ -174,14 +173,14 @@ impl Analyzer {
         }
         let id = report.meta.sender;
         match report.kind {
-            REPORT_HELLO => self.robots.heard(id),
-            REPORT_BYE => {
+            ReportKind::HELLO => self.robots.heard(id),
+            ReportKind::BYE => {
                 if self.robots.leave(id) {
                     self.cadence.changed();
                 }
                 self.reward.release(id);
             }
-            _ => {
+            ReportKind::TICK => {
                 self.insert_sighted_fires(report);
                 // RobotList and ResourceList: the robot's status and resources.
                 if self.robots.update(report, self.config.fire_types.len()) {
@@ -190,6 +189,8 @@ impl Analyzer {
                 self.learn_quality(report);
                 self.record_absences(report);
             }
+            // `check_report` rejected (and counted) these.
+            ReportKind::READY | ReportKind(_) => {}
         }
         Ok(())
     }
@@ -207,16 +208,21 @@ impl Analyzer {
             field,
             reason,
         };
-        if !(REPORT_HELLO..=REPORT_BYE).contains(&report.kind) {
-            return Err(field(
-                "kind".into(),
-                format!("unknown report kind {}", report.kind),
-            ));
+        match report.kind {
+            ReportKind::HELLO | ReportKind::TICK | ReportKind::BYE => {}
+            // READY is for the orchestrator only (the process does not pass it on): here it is
+            // as unknown as any other value.
+            ReportKind::READY | ReportKind(_) => {
+                return Err(field(
+                    "kind".into(),
+                    format!("unknown report kind {}", report.kind.0),
+                ));
+            }
         }
         if self.robots.is_retired(robot) {
             return Err(ReportError::Retired { robot });
         }
-        if report.kind != REPORT_TICK {
+        if report.kind != ReportKind::TICK {
             return Ok(());
         }
         if report.robot_kind as usize >= self.arena.kinds() {
@@ -274,10 +280,10 @@ impl Analyzer {
                 ));
             }
         }
-        if report.last_attempt > ATTEMPT_REFUSED {
+        if !report.last_attempt.is_known() {
             return Err(field(
                 "last_attempt".into(),
-                format!("unknown attempt code {}", report.last_attempt),
+                format!("unknown attempt code {}", report.last_attempt.0),
             ));
         }
         Ok(())
@@ -302,19 +308,20 @@ impl Analyzer {
     /// QualityDegree: the robot's newest SUCCESS or FAILURE, once, on the type of the fire it
     /// names (after the sightings, so that the fire is known).
     fn learn_quality(&mut self, report: &RobotReport) {
-        let (robot, attempt) = (report.meta.sender, report.last_attempt);
-        let reported = matches!(
-            attempt,
-            ATTEMPT_SUCCESS | ATTEMPT_FAILURE | ATTEMPT_CROWDED_OUT | ATTEMPT_REFUSED
-        );
-        if !reported || !self.robots.new_attempt(robot, report.last_attempt_tick) {
+        let robot = report.meta.sender;
+        let success = match report.last_attempt {
+            AttemptOutcome::SUCCESS => Some(true),
+            AttemptOutcome::FAILURE => Some(false),
+            // An attempt, counted once, but it says nothing of the robot's quality.
+            AttemptOutcome::CROWDED_OUT | AttemptOutcome::REFUSED => None,
+            AttemptOutcome::NONE => return,
+            // `check_report` rejected any other outcome.
+            AttemptOutcome(_) => return,
+        };
+        if !self.robots.new_attempt(robot, report.last_attempt_tick) {
             return;
         }
-        // CROWDED_OUT and REFUSED say nothing of the robot's quality.
-        if !matches!(attempt, ATTEMPT_SUCCESS | ATTEMPT_FAILURE) {
-            return;
-        }
-        let success = attempt == ATTEMPT_SUCCESS;
+        let Some(success) = success else { return };
         let Some(fire_type) = self.goals.fire_type(report.last_attempt_fire) else {
             self.unattributed_attempts += 1;
             return;

@@ -15,8 +15,8 @@ use bus::topics::{
     ReportTopic,
 };
 use bus::{
-    BODY_LOST, Bus, BusConfig, BusError, Ending, FRAME_STOP, PRESENCE_HELLO, Presence,
-    REPORT_READY, ROLE_ANALYZER, Rejection, RobotReport, SENDER_ANALYZER, WaitSet, Wake,
+    BodyStatus, Bus, BusConfig, BusError, Ending, FrameFlags, Presence, PresenceRole,
+    PresenceState, Rejection, ReportKind, RobotReport, SENDER_ANALYZER, WaitSet, Wake,
 };
 
 use crate::analyzer::{Analyzer, AnalyzerError};
@@ -102,8 +102,8 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
     let waiter = set.attach(&[&frames, &assignments, &map_in])?;
     let silence = Duration::from_secs_f64(args.orphan_check_s.max(0.05));
     presence.send(Presence {
-        role: ROLE_ANALYZER,
-        state: PRESENCE_HELLO,
+        role: PresenceRole::ANALYZER,
+        state: PresenceState::HELLO,
         pid: std::process::id(),
         ..Default::default()
     })?;
@@ -134,7 +134,7 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
             // Before the map (a restarted Analyzer waits for it to be sent again) frames
             // cannot be used; only the stop flag matters.
             let mut stop = false;
-            frames.drain(|view| stop |= view.header().flags & FRAME_STOP != 0)?;
+            frames.drain(|view| stop |= view.header().flags.contains(FrameFlags::STOP))?;
             if stop {
                 return Ok(Ending::Stopped);
             }
@@ -153,7 +153,7 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
         let mut stop = false;
         frames.drain(|view| {
             let h = view.header();
-            if h.flags & FRAME_STOP != 0 {
+            if h.flags.contains(FrameFlags::STOP) {
                 stop = true;
                 return;
             }
@@ -163,7 +163,7 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
             if h.lost != lost_seen {
                 lost_seen = h.lost;
                 for id in 0..view.len() {
-                    if view.entry(id).is_ok_and(|e| e.status == BODY_LOST) {
+                    if view.entry(id).is_ok_and(|e| e.status == BodyStatus::LOST) {
                         a.robot_lost(id as u32);
                     }
                 }
@@ -175,7 +175,7 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
         let Some(tick) = tick else { continue };
         // READY only tells the orchestrator a robot's controller is built.
         reports.drain(|r| {
-            if r.kind != REPORT_READY {
+            if r.kind != ReportKind::READY {
                 pending.push(r)
             }
         })?;

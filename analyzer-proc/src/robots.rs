@@ -10,7 +10,7 @@
 
 use std::collections::BTreeMap;
 
-use bus::RobotReport;
+use bus::{ControllerStatus, RobotReport};
 use nav::Point;
 use serde::{Deserialize, Serialize};
 
@@ -45,8 +45,8 @@ pub struct RobotEntry {
     pub position: Point,
     /// Remaining energy (ResourceList).
     pub battery: f64,
-    /// Controller status code (robot-proc's `status_code`).
-    pub status: u32,
+    /// What the robot's controller is doing, as it reported.
+    pub status: ControllerStatus,
     /// Epoch of the assignment the robot acted on.
     pub assignment_epoch: u64,
     /// Heartbeat counter of the last report.
@@ -78,7 +78,7 @@ impl RobotEntry {
             kind,
             position,
             battery: 0.0,
-            status: 0,
+            status: ControllerStatus::IDLE,
             assignment_epoch: 0,
             heartbeat: 0,
             cpu_time_us: 0,

@@ -1,8 +1,8 @@
 //! Fixtures of the unit tests: the paper's arena, a two-type configuration, and reports.
 
 use bus::{
-    AssignmentHeader, FireSeen, Meta, NONE, REPORT_TICK, RobotKind, RobotOrder, RobotReport,
-    SCHEMA_VERSION, Wall, WorldMap,
+    AssignmentHeader, AttemptOutcome, FireSeen, Meta, NONE, ReportKind, RobotKind, RobotOrder,
+    RobotReport, SCHEMA_VERSION, Wall, WorldMap,
 };
 
 use crate::{Analyzer, AnalyzerConfig};
@@ -98,7 +98,7 @@ pub(crate) fn report(robot: u32, tick: u64, kind: u32, at: (f32, f32)) -> RobotR
             sent_ns: 1_000_000 * (tick + 1) + u64::from(robot),
         },
         tick,
-        kind: REPORT_TICK,
+        kind: ReportKind::TICK,
         robot_kind: kind,
         position: bus::Point { x: at.0, y: at.1 },
         battery: kinds()[kind as usize].battery_capacity,
@@ -129,7 +129,12 @@ pub(crate) fn seeing(
     r
 }
 
-pub(crate) fn attempt(mut r: RobotReport, fire: u32, tick: u64, outcome: u32) -> RobotReport {
+pub(crate) fn attempt(
+    mut r: RobotReport,
+    fire: u32,
+    tick: u64,
+    outcome: AttemptOutcome,
+) -> RobotReport {
     r.last_attempt = outcome;
     r.last_attempt_fire = fire;
     r.last_attempt_tick = tick;

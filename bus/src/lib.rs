@@ -8,7 +8,8 @@
 //! The modules, from the bottom up; each uses only modules above it in this list (the bus's
 //! test `module_graph` checks it):
 //! - [`error`], [`clock`], [`validate`] (the checks, and the [`Limits`] they check against),
-//!   [`messages`] (every wire type and its check);
+//!   `wire_enum` (the shape of an enumerated wire field), [`messages`] (every wire type and its
+//!   check);
 //! - `futex` (every futex system call), `termination` (the SIGTERM/SIGINT handler), `spin`
 //!   (the hybrid wait's spinning budget), [`shm`] (shared files of atomics);
 //! - [`config`] (a run's iceoryx2 configuration), [`topics`] (what each topic carries and its
@@ -40,6 +41,7 @@ mod testing;
 pub mod topics;
 pub mod validate;
 pub mod waiter;
+mod wire_enum;
 
 pub use config::BusConfig;
 pub use error::BusError;

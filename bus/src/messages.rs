@@ -8,6 +8,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::validate::{Limits, Rejection, Validate, check_finite, check_index, check_unit};
+use crate::wire_enum::wire_enum;
 
 /// Version of the wire layout; a sample with any other value is rejected.
 pub const SCHEMA_VERSION: u32 = 1;
@@ -203,24 +204,51 @@ pub struct FrameHeader {
     pub tick: u64,
     /// Entries in the frame (one per robot slot, indexed by robot id).
     pub robots: u32,
-    /// [`FRAME_STOP`] and friends.
-    pub flags: u32,
-    /// Robots whose process was lost so far (their entries say [`BODY_LOST`]); a change tells
+    /// What the robots must do besides answering.
+    pub flags: FrameFlags,
+    /// Robots whose process was lost so far (their entries say [`BodyStatus::LOST`]); a change tells
     /// the Analyzer to look.
     pub lost: u32,
     /// Unused, keeps the layout 8-byte aligned.
     pub reserved: u32,
 }
 
-/// [`FrameHeader::flags`]: the run is over, every process exits cleanly.
-pub const FRAME_STOP: u32 = 1;
+/// [`FrameHeader::flags`]: a set of bits, each one of the constants; a receiver rejects a frame
+/// with any other bit set.
+#[repr(transparent)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+pub struct FrameFlags(pub u32);
 
-/// [`RobotSense::status`]: the robot is alive and can move.
-pub const BODY_ACTIVE: u32 = 0;
-/// [`RobotSense::status`]: the battery is empty; the robot cannot move or suppress.
-pub const BODY_DEPLETED: u32 = 1;
-/// [`RobotSense::status`]: the robot's process was lost; the world keeps its body still.
-pub const BODY_LOST: u32 = 2;
+impl FrameFlags {
+    /// The run is over, every process exits cleanly.
+    pub const STOP: Self = Self(1);
+    /// Every known bit.
+    const KNOWN: u32 = Self::STOP.0;
+
+    /// Whether every bit of `flag` is set.
+    pub const fn contains(self, flag: Self) -> bool {
+        self.0 & flag.0 == flag.0
+    }
+    /// Whether only known bits are set.
+    pub const fn is_known(self) -> bool {
+        self.0 & !Self::KNOWN == 0
+    }
+}
+
+// SAFETY: a `#[repr(transparent)]` `u32`: no pointers, no padding, every bit pattern a value.
+unsafe impl ZeroCopySend for FrameFlags {}
+
+wire_enum! {
+    /// [`RobotSense::status`]: the robot's body as the world has it.
+    pub struct BodyStatus {
+        /// The robot is alive and can move.
+        ACTIVE = 0,
+        /// The battery is empty; the robot cannot move or suppress.
+        DEPLETED = 1,
+        /// The robot's process was lost; the world keeps its body still.
+        LOST = 2,
+    }
+}
 
 /// One robot's sensing slice in a frame: its own body and the fires it can see.
 #[repr(C)]
@@ -230,8 +258,8 @@ pub struct RobotSense {
     pub robot: u32,
     /// Index into [`WorldMap::kinds`].
     pub kind: u32,
-    /// `BODY_*`.
-    pub status: u32,
+    /// The body's state.
+    pub status: BodyStatus,
     /// Valid entries of [`RobotSense::fires`].
     pub n_fires: u32,
     /// Position, metres.
@@ -240,26 +268,33 @@ pub struct RobotSense {
     pub heading: f32,
     /// Remaining energy.
     pub battery: f32,
-    /// Tick of the robot's last suppression attempt (meaningful if `last_attempt != ATTEMPT_NONE`).
+    /// Tick of the robot's last suppression attempt (meaningful if `last_attempt` is not
+    /// [`AttemptOutcome::NONE`]).
     pub last_attempt_tick: u64,
     /// Fire of the last suppression attempt.
     pub last_attempt_fire: u32,
-    /// `ATTEMPT_*`: what came of it, as the robot feels it (its extinguisher hit or not).
-    pub last_attempt: u32,
+    /// What came of it, as the robot feels it (its extinguisher hit or not).
+    pub last_attempt: AttemptOutcome,
     /// Fires within sensor range and line of sight, nearest first.
     pub fires: [FireSeen; MAX_SEEN_FIRES],
 }
 
-/// [`RobotSense::last_attempt`]: no attempt yet.
-pub const ATTEMPT_NONE: u32 = 0;
-/// The attempt knocked the fire down a step.
-pub const ATTEMPT_SUCCESS: u32 = 1;
-/// The attempt was made and missed.
-pub const ATTEMPT_FAILURE: u32 = 2;
-/// Too many robots on the fire: this one could not work it.
-pub const ATTEMPT_CROWDED_OUT: u32 = 3;
-/// Not possible: fire out of reach, gone, or battery empty.
-pub const ATTEMPT_REFUSED: u32 = 4;
+wire_enum! {
+    /// [`RobotSense::last_attempt`] and [`RobotReport::last_attempt`]: the outcome of a robot's
+    /// last suppression attempt.
+    pub struct AttemptOutcome {
+        /// No attempt yet.
+        NONE = 0,
+        /// The attempt knocked the fire down a step.
+        SUCCESS = 1,
+        /// The attempt was made and missed.
+        FAILURE = 2,
+        /// Too many robots on the fire: this one could not work it.
+        CROWDED_OUT = 3,
+        /// Not possible: fire out of reach, gone, or battery empty.
+        REFUSED = 4,
+    }
+}
 
 impl RobotSense {
     /// The valid fires.
@@ -268,14 +303,37 @@ impl RobotSense {
     }
 }
 
-/// [`RobotReport::kind`]: the robot's ports are up and it waits for frames.
-pub const REPORT_HELLO: u32 = 1;
-/// [`RobotReport::kind`]: the answer to a frame.
-pub const REPORT_TICK: u32 = 2;
-/// [`RobotReport::kind`]: the robot leaves (stop frame or termination signal).
-pub const REPORT_BYE: u32 = 3;
-/// [`RobotReport::kind`]: the robot has the map and its controller is built; it can take frames.
-pub const REPORT_READY: u32 = 4;
+wire_enum! {
+    /// [`RobotReport::kind`]: what a robot's report is.
+    pub struct ReportKind {
+        /// The robot's ports are up and it waits for frames.
+        HELLO = 1,
+        /// The answer to a frame.
+        TICK = 2,
+        /// The robot leaves (stop frame or termination signal).
+        BYE = 3,
+        /// The robot has the map and its controller is built; it can take frames.
+        READY = 4,
+    }
+}
+
+wire_enum! {
+    /// [`RobotReport::status`]: what the robot's controller is doing (robot-proc's `Status`).
+    pub struct ControllerStatus {
+        /// Nothing to do and nowhere left to explore.
+        IDLE = 0,
+        /// Patrolling to discover fires.
+        EXPLORING = 1,
+        /// Driving toward its target fire.
+        TRAVELLING = 2,
+        /// Suppressing a fire in range.
+        SUPPRESSING = 3,
+        /// Its target cannot be reached; it holds position.
+        UNREACHABLE = 4,
+        /// Battery at or below the reserve; it has stopped.
+        DEPLETED = 5,
+    }
+}
 
 /// One robot's answer to a frame: its command, what it saw, and its own health.
 #[repr(C)]
@@ -283,7 +341,7 @@ pub const REPORT_READY: u32 = 4;
 pub struct RobotReport {
     /// Stamp; `meta.sender` is the robot id.
     pub meta: Meta,
-    /// The tick answered (for `REPORT_TICK`).
+    /// The tick answered (for [`ReportKind::TICK`]).
     pub tick: u64,
     /// Epoch of the assignment the robot acted on (0 = none).
     pub assignment_epoch: u64,
@@ -299,10 +357,10 @@ pub struct RobotReport {
     pub dropped: u64,
     /// Fire first detected → this robot got its assignment to it, microseconds; 0 = no new one.
     pub control_latency_us: u64,
-    /// `REPORT_*`.
-    pub kind: u32,
-    /// Controller status (robot-proc's `Status` as a number).
-    pub status: u32,
+    /// What the report is.
+    pub kind: ReportKind,
+    /// What the robot's controller is doing.
+    pub status: ControllerStatus,
     /// Commanded velocity, metres per second.
     pub velocity: Point,
     /// Fire to suppress this tick, or [`NONE`].
@@ -315,8 +373,8 @@ pub struct RobotReport {
     pub last_attempt_fire: u32,
     /// Tick of that attempt.
     pub last_attempt_tick: u64,
-    /// `ATTEMPT_*`: outcome of the robot's last suppression attempt, passed on from its frame.
-    pub last_attempt: u32,
+    /// Outcome of the robot's last suppression attempt, passed on from its frame.
+    pub last_attempt: AttemptOutcome,
     /// Remaining energy.
     pub battery: f32,
     /// Position, metres.
@@ -338,10 +396,16 @@ impl RobotReport {
 
 /// [`GoalSpec::capacity`] and friends: no limit.
 pub const UNLIMITED: u32 = 0;
-/// [`ProblemHeader::objective`]: `W = Σ w_j (1 − Π (1 − e_ij))`.
-pub const OBJECTIVE_SATURATING: u32 = 0;
-/// [`ProblemHeader::objective`]: `W = Σ w_j min(1, Σ e_ij)`.
-pub const OBJECTIVE_ADDITIVE: u32 = 1;
+
+wire_enum! {
+    /// [`ProblemHeader::objective`]: how a problem's objective `W` sums the goals' values.
+    pub struct ProblemObjective {
+        /// `W = Σ w_j (1 − Π (1 − e_ij))`.
+        SATURATING = 0,
+        /// `W = Σ w_j min(1, Σ e_ij)`.
+        ADDITIVE = 1,
+    }
+}
 
 /// One goal of a planning problem: an action against one threat (several goals may share one).
 #[repr(C)]
@@ -381,8 +445,8 @@ pub struct ProblemHeader {
     pub budget: f64,
     /// 1 if `budget` applies.
     pub has_budget: u32,
-    /// `OBJECTIVE_*`.
-    pub objective: u32,
+    /// How the objective sums the goals.
+    pub objective: ProblemObjective,
     /// Valid entries of [`ProblemHeader::goals`].
     pub n_goals: u32,
     /// Robots the Analyzer believes alive.
@@ -400,7 +464,7 @@ impl Default for ProblemHeader {
             reward: 0.0,
             budget: 0.0,
             has_budget: 0,
-            objective: OBJECTIVE_SATURATING,
+            objective: ProblemObjective::SATURATING,
             n_goals: 0,
             n_robots: 0,
             goals: [GoalSpec::default(); MAX_GOALS],
@@ -549,14 +613,25 @@ impl Default for AnalyzerStatus {
     }
 }
 
-/// [`Presence::role`]: the Analyzer.
-pub const ROLE_ANALYZER: u32 = 1;
-/// [`Presence::role`]: the planner.
-pub const ROLE_PLANNER: u32 = 2;
-/// [`Presence::state`]: the process's ports are up.
-pub const PRESENCE_HELLO: u32 = 1;
-/// [`Presence::state`]: the process leaves.
-pub const PRESENCE_BYE: u32 = 2;
+wire_enum! {
+    /// [`Presence::role`]: which process announces itself.
+    pub struct PresenceRole {
+        /// The Analyzer.
+        ANALYZER = 1,
+        /// The planner.
+        PLANNER = 2,
+    }
+}
+
+wire_enum! {
+    /// [`Presence::state`]: what the process announces.
+    pub struct PresenceState {
+        /// The process's ports are up.
+        HELLO = 1,
+        /// The process leaves.
+        BYE = 2,
+    }
+}
 
 /// A process other than a robot announcing itself: the orchestrator starts the clock only when
 /// every process is connected, or the first frame or problem could miss a subscriber.
@@ -565,10 +640,10 @@ pub const PRESENCE_BYE: u32 = 2;
 pub struct Presence {
     /// Stamp.
     pub meta: Meta,
-    /// `ROLE_*`.
-    pub role: u32,
-    /// `PRESENCE_*`.
-    pub state: u32,
+    /// Which process.
+    pub role: PresenceRole,
+    /// What it announces.
+    pub state: PresenceState,
     /// Process id.
     pub pid: u32,
     /// Unused, keeps the layout 8-byte aligned.
@@ -578,12 +653,12 @@ pub struct Presence {
 impl Validate for Presence {
     fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
         self.meta.validate(limits)?;
-        if !(ROLE_ANALYZER..=ROLE_PLANNER).contains(&self.role) {
+        if !self.role.is_known() {
             return Err(Rejection::OutOfRange {
                 field: "presence.role",
             });
         }
-        if !(PRESENCE_HELLO..=PRESENCE_BYE).contains(&self.state) {
+        if !self.state.is_known() {
             return Err(Rejection::OutOfRange {
                 field: "presence.state",
             });
@@ -618,7 +693,7 @@ impl Validate for ProblemHeader {
                 field: "problem.budget",
             });
         }
-        if self.objective > OBJECTIVE_ADDITIVE {
+        if !self.objective.is_known() {
             return Err(Rejection::OutOfRange {
                 field: "problem.objective",
             });
@@ -745,7 +820,7 @@ impl Validate for FrameHeader {
         self.meta.validate(limits)?;
         check_count("frame.robots", self.robots, limits.robots as usize + 1)?;
         check_count("frame.lost", self.lost, limits.robots as usize + 1)?;
-        if self.flags & !FRAME_STOP != 0 {
+        if !self.flags.is_known() {
             return Err(Rejection::OutOfRange {
                 field: "frame.flags",
             });
@@ -758,7 +833,7 @@ impl Validate for RobotSense {
     fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
         check_index("sense.robot", self.robot, limits.robots as usize)?;
         check_index("sense.kind", self.kind, MAX_ROBOT_TYPES)?;
-        if self.status > BODY_LOST {
+        if !self.status.is_known() {
             return Err(Rejection::OutOfRange {
                 field: "sense.status",
             });
@@ -767,7 +842,7 @@ impl Validate for RobotSense {
         self.position.check("sense.position")?;
         check_finite("sense.heading", self.heading as f64)?;
         check_finite("sense.battery", self.battery as f64)?;
-        if self.last_attempt > ATTEMPT_REFUSED {
+        if !self.last_attempt.is_known() {
             return Err(Rejection::OutOfRange {
                 field: "sense.last_attempt",
             });
@@ -780,16 +855,21 @@ impl Validate for RobotReport {
     fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
         self.meta.validate(limits)?;
         check_index("report.sender", self.meta.sender, limits.robots as usize)?;
-        if !(REPORT_HELLO..=REPORT_READY).contains(&self.kind) {
+        if !self.kind.is_known() {
             return Err(Rejection::OutOfRange {
                 field: "report.kind",
+            });
+        }
+        if !self.status.is_known() {
+            return Err(Rejection::OutOfRange {
+                field: "report.status",
             });
         }
         self.velocity.check("report.velocity")?;
         self.position.check("report.position")?;
         check_index("report.robot_kind", self.robot_kind, MAX_ROBOT_TYPES)?;
         check_finite("report.battery", self.battery as f64)?;
-        if self.last_attempt > ATTEMPT_REFUSED {
+        if !self.last_attempt.is_known() {
             return Err(Rejection::OutOfRange {
                 field: "report.last_attempt",
             });
@@ -820,7 +900,7 @@ mod tests {
                 seq: 1,
                 sent_ns: 1,
             },
-            kind: REPORT_TICK,
+            kind: ReportKind::TICK,
             n_detections: 1,
             ..Default::default()
         }
@@ -872,6 +952,80 @@ mod tests {
         assert!(r.validate(&limits()).is_err());
         r.n_detections = MAX_SEEN_FIRES as u32;
         assert_eq!(r.validate(&limits()), Ok(()));
+    }
+
+    #[test]
+    fn unknown_wire_codes_are_rejected_by_field() {
+        let rejected = |field| Err(Rejection::OutOfRange { field });
+        let mut r = good_report();
+        r.kind = ReportKind(0);
+        assert_eq!(r.validate(&limits()), rejected("report.kind"));
+        let mut r = good_report();
+        r.status = ControllerStatus(6);
+        assert_eq!(r.validate(&limits()), rejected("report.status"));
+        let mut r = good_report();
+        r.last_attempt = AttemptOutcome(5);
+        assert_eq!(r.validate(&limits()), rejected("report.last_attempt"));
+
+        let s = RobotSense {
+            status: BodyStatus(3),
+            ..Default::default()
+        };
+        assert_eq!(s.validate(&limits()), rejected("sense.status"));
+        let s = RobotSense {
+            last_attempt: AttemptOutcome(u32::MAX),
+            ..Default::default()
+        };
+        assert_eq!(s.validate(&limits()), rejected("sense.last_attempt"));
+
+        let meta = good_report().meta;
+        let frame = |flags| FrameHeader {
+            meta,
+            flags,
+            ..Default::default()
+        };
+        assert_eq!(frame(FrameFlags::STOP).validate(&limits()), Ok(()));
+        assert_eq!(
+            frame(FrameFlags(2)).validate(&limits()),
+            rejected("frame.flags")
+        );
+
+        let problem = ProblemHeader {
+            meta,
+            epoch: 1,
+            objective: ProblemObjective(2),
+            ..Default::default()
+        };
+        assert_eq!(problem.validate(&limits()), rejected("problem.objective"));
+
+        let hello = Presence {
+            meta,
+            role: PresenceRole::PLANNER,
+            state: PresenceState::HELLO,
+            ..Default::default()
+        };
+        assert_eq!(hello.validate(&limits()), Ok(()));
+        let stranger = Presence {
+            role: PresenceRole(3),
+            ..hello
+        };
+        assert_eq!(stranger.validate(&limits()), rejected("presence.role"));
+        let mumble = Presence {
+            state: PresenceState(0),
+            ..hello
+        };
+        assert_eq!(mumble.validate(&limits()), rejected("presence.state"));
+    }
+
+    #[test]
+    fn a_wire_code_is_a_u32_that_prints_its_name() {
+        assert_eq!(size_of::<ReportKind>(), size_of::<u32>());
+        assert_eq!(align_of::<FrameFlags>(), align_of::<u32>());
+        assert_eq!(format!("{:?}", ReportKind::READY), "ReportKind::READY");
+        assert_eq!(format!("{:?}", AttemptOutcome(9)), "AttemptOutcome(9)");
+        assert!(AttemptOutcome::REFUSED.is_known() && !AttemptOutcome(5).is_known());
+        assert!(FrameFlags::STOP.contains(FrameFlags::STOP));
+        assert!(!FrameFlags::default().contains(FrameFlags::STOP));
     }
 
     #[test]

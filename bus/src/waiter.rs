@@ -468,13 +468,13 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
     use super::*;
     use crate::liveness::{self, RunGuard};
-    use crate::messages::{REPORT_TICK, RobotReport};
+    use crate::messages::{ReportKind, RobotReport};
     use crate::node::Bus;
     use crate::topics::ReportTopic;
 
     fn report() -> RobotReport {
         RobotReport {
-            kind: REPORT_TICK,
+            kind: ReportKind::TICK,
             ..Default::default()
         }
     }

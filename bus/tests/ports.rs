@@ -6,14 +6,16 @@ use std::time::Duration;
 
 use bus::liveness::RunGuard;
 use bus::topics::{FrameTopic, ReportTopic};
-use bus::{Bus, REPORT_TICK, RobotReport, RobotSense, WaitSet, Wake};
+use bus::{
+    AttemptOutcome, Bus, ControllerStatus, ReportKind, RobotReport, RobotSense, WaitSet, Wake,
+};
 
 const PATIENCE: Duration = Duration::from_secs(10);
 
 fn report(tick: u64) -> RobotReport {
     RobotReport {
         tick,
-        kind: REPORT_TICK,
+        kind: ReportKind::TICK,
         ..Default::default()
     }
 }
@@ -153,5 +155,43 @@ fn a_frame_is_read_in_place_and_bad_entries_are_rejected() {
         frames
             .send_with(4, |h| h.robots = 4, |_| RobotSense::default())
             .is_err()
+    );
+}
+
+#[test]
+fn unknown_wire_codes_are_rejected_and_counted() {
+    let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 2).unwrap();
+    let owner = Bus::join(&config, "orchestrator").unwrap();
+    let _services = owner.create_services().unwrap();
+    let inbox = owner.subscriber::<ReportTopic>().unwrap();
+    let mut outbox = owner.publisher::<ReportTopic>(0).unwrap();
+    // Four samples: what the report queue holds per publisher.
+    for bad in [
+        RobotReport {
+            kind: ReportKind(5),
+            ..report(2)
+        },
+        RobotReport {
+            status: ControllerStatus(6),
+            ..report(3)
+        },
+        RobotReport {
+            last_attempt: AttemptOutcome(5),
+            ..report(4)
+        },
+    ] {
+        outbox.send(bad).unwrap();
+    }
+    outbox.send(report(5)).unwrap();
+    let mut ticks = Vec::new();
+    inbox.drain(|r| ticks.push(r.tick)).unwrap();
+    assert_eq!(ticks, vec![5]);
+    assert_eq!(inbox.stats().rejected(), 3);
+    assert_eq!(inbox.stats().dropped(), 0);
+    assert_eq!(
+        inbox.stats().last_rejection(),
+        Some(bus::Rejection::OutOfRange {
+            field: "report.last_attempt"
+        })
     );
 }

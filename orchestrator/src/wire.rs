@@ -1,8 +1,8 @@
 //! Between the world and the bus: the world's state as messages, robots' reports as commands.
 
 use bus::{
-    BODY_ACTIVE, BODY_DEPLETED, BODY_LOST, FireSeen, MAX_OBSTACLES, MAX_ROBOT_TYPES, NONE, Point,
-    RobotKind, RobotReport, RobotSense, Wall, WorldMap,
+    AttemptOutcome, BodyStatus, FireSeen, MAX_OBSTACLES, MAX_ROBOT_TYPES, NONE, Point, RobotKind,
+    RobotReport, RobotSense, Wall, WorldMap,
 };
 
 use crate::scenario::Scenario;
@@ -57,9 +57,9 @@ pub fn sense_entry(robot_type: usize, sensing: &Sensing) -> RobotSense {
         robot: sensing.robot,
         kind: robot_type as u32,
         status: match sensing.status {
-            RobotStatus::Active => BODY_ACTIVE,
-            RobotStatus::Depleted => BODY_DEPLETED,
-            RobotStatus::Lost => BODY_LOST,
+            RobotStatus::Active => BodyStatus::ACTIVE,
+            RobotStatus::Depleted => BodyStatus::DEPLETED,
+            RobotStatus::Lost => BodyStatus::LOST,
         },
         position: point(sensing.position),
         heading: sensing.heading as f32,
@@ -70,10 +70,10 @@ pub fn sense_entry(robot_type: usize, sensing: &Sensing) -> RobotSense {
         entry.last_attempt_tick = last.tick as u64;
         entry.last_attempt_fire = last.fire;
         entry.last_attempt = match last.result {
-            AttemptResult::Success => bus::ATTEMPT_SUCCESS,
-            AttemptResult::Failure => bus::ATTEMPT_FAILURE,
-            AttemptResult::CrowdedOut => bus::ATTEMPT_CROWDED_OUT,
-            AttemptResult::Refused => bus::ATTEMPT_REFUSED,
+            AttemptResult::Success => AttemptOutcome::SUCCESS,
+            AttemptResult::Failure => AttemptOutcome::FAILURE,
+            AttemptResult::CrowdedOut => AttemptOutcome::CROWDED_OUT,
+            AttemptResult::Refused => AttemptOutcome::REFUSED,
         };
     }
     let mut seen: Vec<_> = sensing.fires.iter().collect();

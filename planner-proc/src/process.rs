@@ -7,9 +7,9 @@ use std::time::{Duration, Instant};
 
 use bus::topics::{AssignmentTopic, FrameTopic, PresenceTopic, ProblemTopic};
 use bus::{
-    AssignmentHeader, Bus, BusConfig, BusError, Candidate, Ending, FRAME_STOP, NONE,
-    OBJECTIVE_ADDITIVE, PRESENCE_HELLO, Presence, ProblemHeader, ROLE_PLANNER, Rejection,
-    RobotOrder, SENDER_PLANNER, UNLIMITED, WaitSet, Wake,
+    AssignmentHeader, Bus, BusConfig, BusError, Candidate, Ending, FrameFlags, NONE, Presence,
+    PresenceRole, PresenceState, ProblemHeader, ProblemObjective, Rejection, RobotOrder,
+    SENDER_PLANNER, UNLIMITED, WaitSet, Wake,
 };
 
 use crate::memory::{EpochContext, EpochOutcome, Memory, MemoryConfig, MemoryError};
@@ -125,12 +125,19 @@ pub fn to_problem(header: &ProblemHeader, candidates: &[Candidate]) -> Result<Pr
             cost[i][j] = Some(c.cost as f64);
         }
     }
+    let objective = match header.objective {
+        ProblemObjective::SATURATING => ObjectiveKind::Saturating,
+        ProblemObjective::ADDITIVE => ObjectiveKind::Additive,
+        // The port's validation rejects it first; a header from elsewhere gets the same answer.
+        ProblemObjective(other) => {
+            return Err(ModelError::InvalidValue {
+                field: "objective".into(),
+                reason: format!("unknown objective {other}"),
+            });
+        }
+    };
     Problem::new(ProblemSpec {
-        objective: if header.objective == OBJECTIVE_ADDITIVE {
-            ObjectiveKind::Additive
-        } else {
-            ObjectiveKind::Saturating
-        },
+        objective,
         weights: goals.iter().map(|g| g.weight).collect(),
         p,
         cost: Some(cost),
@@ -316,8 +323,8 @@ pub fn run(args: &PlannerArgs) -> Result<Ending, PlannerError> {
     let waiter = set.attach(&[&problems, &frames])?;
     let robots = args.bus.robots as usize;
     presence.send(Presence {
-        role: ROLE_PLANNER,
-        state: PRESENCE_HELLO,
+        role: PresenceRole::PLANNER,
+        state: PresenceState::HELLO,
         pid: std::process::id(),
         ..Default::default()
     })?;
@@ -334,7 +341,7 @@ pub fn run(args: &PlannerArgs) -> Result<Ending, PlannerError> {
             Wake::Ready { .. } => {}
         }
         let mut stop = false;
-        frames.drain(|view| stop |= view.header().flags & FRAME_STOP != 0)?;
+        frames.drain(|view| stop |= view.header().flags.contains(FrameFlags::STOP))?;
         if stop {
             return Ok(Ending::Stopped);
         }

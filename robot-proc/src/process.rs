@@ -4,9 +4,8 @@ use std::time::Duration;
 
 use bus::topics::{AssignmentTopic, FrameTopic, MapTopic, ReportTopic};
 use bus::{
-    BODY_ACTIVE, Bus, BusConfig, BusError, Ending, FRAME_STOP, GoalSpec, MAX_SEEN_FIRES, NONE,
-    REPORT_BYE, REPORT_HELLO, REPORT_READY, REPORT_TICK, Rejection, RobotReport, RobotSense,
-    WaitSet, Wake, WorldMap,
+    BodyStatus, Bus, BusConfig, BusError, ControllerStatus, Ending, FrameFlags, GoalSpec,
+    MAX_SEEN_FIRES, NONE, Rejection, ReportKind, RobotReport, RobotSense, WaitSet, Wake, WorldMap,
 };
 use nav::{Map, Point, Segment};
 
@@ -76,14 +75,14 @@ pub enum RobotError {
 }
 
 /// How a robot's controller status reads on the bus.
-pub fn status_code(status: Status) -> u32 {
+pub fn status_code(status: Status) -> ControllerStatus {
     match status {
-        Status::Idle => 0,
-        Status::Exploring => 1,
-        Status::Travelling => 2,
-        Status::Suppressing => 3,
-        Status::Unreachable => 4,
-        Status::Depleted => 5,
+        Status::Idle => ControllerStatus::IDLE,
+        Status::Exploring => ControllerStatus::EXPLORING,
+        Status::Travelling => ControllerStatus::TRAVELLING,
+        Status::Suppressing => ControllerStatus::SUPPRESSING,
+        Status::Unreachable => ControllerStatus::UNREACHABLE,
+        Status::Depleted => ControllerStatus::DEPLETED,
     }
 }
 
@@ -105,7 +104,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
     let set = WaitSet::new()?;
     let waiter = set.attach(&[&frames, &map_in])?;
     out.send(RobotReport {
-        kind: REPORT_HELLO,
+        kind: ReportKind::HELLO,
         ..Default::default()
     })?;
 
@@ -139,7 +138,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
                 .unwrap_or_default();
             robot.controller = Some(robot.build(&map, kind)?);
             robot.map = Some(map);
-            let ready = robot.report(REPORT_READY, 0, &idle());
+            let ready = robot.report(ReportKind::READY, 0, &idle());
             out.send(ready)?;
         }
         // An assignment built at tick t applies from frame t + 1 on: the orchestrator waits for
@@ -172,7 +171,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
         let mut newest: Option<(u64, RobotSense)> = None;
         let mut stop = false;
         frames.drain(|view| {
-            if view.header().flags & FRAME_STOP != 0 {
+            if view.header().flags.contains(FrameFlags::STOP) {
                 stop = true;
             } else if let Ok(entry) = view.entry(args.id as usize) {
                 newest = Some((view.header().tick, entry));
@@ -191,7 +190,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             out.send(report)?;
         }
     }
-    let mut bye = robot.report(REPORT_BYE, robot.last_tick, &idle());
+    let mut bye = robot.report(ReportKind::BYE, robot.last_tick, &idle());
     bye.rejected = robot.bad_input
         + frames.stats().rejected()
         + map_in.stats().rejected()
@@ -343,7 +342,7 @@ impl Robot {
         }
         let command = match (&mut self.controller, sense.status) {
             (Some(_), _) if sense.kind != self.kind => idle(),
-            (Some(controller), BODY_ACTIVE) => {
+            (Some(controller), BodyStatus::ACTIVE) => {
                 let sensing = Sensing {
                     tick,
                     position: point(sense.position),
@@ -370,9 +369,12 @@ impl Robot {
                     }
                 }
             }
-            _ => idle(),
+            // No map yet, or a body that cannot act.
+            (None, _) | (Some(_), BodyStatus::DEPLETED | BodyStatus::LOST) => idle(),
+            // The port's validation rejected and counted any other status.
+            (Some(_), BodyStatus(_)) => idle(),
         };
-        let mut report = self.report(REPORT_TICK, tick, &command);
+        let mut report = self.report(ReportKind::TICK, tick, &command);
         report.rejected = self.bad_input;
         report.position = sense.position;
         report.robot_kind = sense.kind;
@@ -396,7 +398,7 @@ impl Robot {
         Ok(report)
     }
 
-    fn report(&mut self, kind: u32, tick: u64, command: &Command) -> RobotReport {
+    fn report(&mut self, kind: ReportKind, tick: u64, command: &Command) -> RobotReport {
         self.heartbeat += 1;
         RobotReport {
             tick,

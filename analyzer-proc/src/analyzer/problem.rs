@@ -5,8 +5,8 @@
 use std::collections::BTreeMap;
 
 use bus::{
-    Candidate, GoalSpec, MAX_GOALS, OBJECTIVE_ADDITIVE, OBJECTIVE_SATURATING, ProblemHeader,
-    SCHEMA_VERSION, SENDER_ANALYZER,
+    Candidate, GoalSpec, MAX_GOALS, ProblemHeader, ProblemObjective, SCHEMA_VERSION,
+    SENDER_ANALYZER,
 };
 use serde::{Deserialize, Serialize};
 
@@ -260,8 +260,8 @@ impl Analyzer {
             budget: self.config.budget.unwrap_or(0.0),
             has_budget: u32::from(self.config.budget.is_some()),
             objective: match self.config.objective {
-                Objective::Saturating => OBJECTIVE_SATURATING,
-                Objective::Additive => OBJECTIVE_ADDITIVE,
+                Objective::Saturating => ProblemObjective::SATURATING,
+                Objective::Additive => ProblemObjective::ADDITIVE,
             },
             n_goals: goals.len() as u32,
             ..ProblemHeader::default()

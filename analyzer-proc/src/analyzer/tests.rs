@@ -1,4 +1,4 @@
-use bus::{ATTEMPT_FAILURE, ATTEMPT_SUCCESS, RobotReport, UNLIMITED};
+use bus::{AttemptOutcome, RobotReport, UNLIMITED};
 use nav::{Point, distance};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -33,7 +33,7 @@ fn bad_reports_are_rejected_counted_and_change_nothing() {
             "detections[0].fire_type",
         ),
         (
-            attempt(report(0, 1, 0, (1.0, 1.0)), 7, 0, 9),
+            attempt(report(0, 1, 0, (1.0, 1.0)), 7, 0, AttemptOutcome(9)),
             "last_attempt",
         ),
     ];
@@ -55,7 +55,7 @@ fn bad_reports_are_rejected_counted_and_change_nothing() {
 }
 
 /// A suppression attempt: (tick, fire, outcome).
-type Attempt = (u64, u32, u32);
+type Attempt = (u64, u32, AttemptOutcome);
 
 /// A small world in the test: fires grow by the noisy logistic law and lose `step` per
 /// success; robots drive straight to their goal (all fires lie on the robots' side of the
@@ -80,7 +80,7 @@ fn radius_of(fire_type: u32, intensity: f64) -> f64 {
 /// the planner, enough to close the loop.
 fn greedy(header: &bus::ProblemHeader, candidates: &[bus::Candidate]) -> Vec<(u32, u32)> {
     let goals = header.goals();
-    let additive = header.objective == bus::OBJECTIVE_ADDITIVE;
+    let additive = header.objective == bus::ProblemObjective::ADDITIVE;
     // Saturating: the goal's miss probability; additive: its summed effect.
     let mut state = vec![if additive { 0.0 } else { 1.0 }; goals.len()];
     let mut crew = vec![0u32; goals.len()];
@@ -208,7 +208,11 @@ fn run_loop(config: AnalyzerConfig, ticks: u64) -> (Analyzer, Vec<(u32, u64)>, f
                 robot.2 = Some((
                     tick,
                     fire,
-                    if ok { ATTEMPT_SUCCESS } else { ATTEMPT_FAILURE },
+                    if ok {
+                        AttemptOutcome::SUCCESS
+                    } else {
+                        AttemptOutcome::FAILURE
+                    },
                 ));
             } else {
                 let step = (f64::from(k.speed_limit) * 0.5).min(gap - 1.0).max(0.0);

@@ -1,4 +1,4 @@
-use bus::{ATTEMPT_CROWDED_OUT, ATTEMPT_FAILURE, ATTEMPT_REFUSED, ATTEMPT_SUCCESS};
+use bus::AttemptOutcome;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -54,9 +54,9 @@ fn quality_is_the_prior_without_data_and_converges_to_the_truth() {
     let n = 4000u64;
     for tick in 0..n {
         let outcome = if rng.random_bool(truth) {
-            ATTEMPT_SUCCESS
+            AttemptOutcome::SUCCESS
         } else {
-            ATTEMPT_FAILURE
+            AttemptOutcome::FAILURE
         };
         let r = seeing(report(0, tick + 1, 0, (38.0, 40.0)), 7, 1, FIRE, 0.4);
         a.observe(&attempt(r, 7, tick, outcome)).unwrap();
@@ -85,7 +85,10 @@ fn crowded_out_and_refused_attempts_are_not_evidence() {
     a.observe(&seeing(report(0, 0, 0, (38.0, 40.0)), 7, 0, FIRE, 0.4))
         .unwrap();
     a.end_of_tick(0);
-    for (tick, outcome) in [(1, ATTEMPT_CROWDED_OUT), (2, ATTEMPT_REFUSED)] {
+    for (tick, outcome) in [
+        (1, AttemptOutcome::CROWDED_OUT),
+        (2, AttemptOutcome::REFUSED),
+    ] {
         let r = seeing(report(0, tick + 1, 0, (38.0, 40.0)), 7, 0, FIRE, 0.4);
         a.observe(&attempt(r, 7, tick, outcome)).unwrap();
         a.end_of_tick(tick + 1);
@@ -97,7 +100,7 @@ fn crowded_out_and_refused_attempts_are_not_evidence() {
         report(1, 4, 0, (5.0, 5.0)),
         99,
         3,
-        ATTEMPT_SUCCESS,
+        AttemptOutcome::SUCCESS,
     ))
     .unwrap();
     assert_eq!(a.counters().unattributed_attempts, 1);
@@ -127,9 +130,9 @@ fn growth_rate_is_learned_from_observed_intensities_and_successes() {
             );
             if tick > 0 {
                 let outcome = if robot < hits_last {
-                    ATTEMPT_SUCCESS
+                    AttemptOutcome::SUCCESS
                 } else {
-                    ATTEMPT_FAILURE
+                    AttemptOutcome::FAILURE
                 };
                 r = attempt(r, 7, tick - 1, outcome);
             }

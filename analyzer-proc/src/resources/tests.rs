@@ -1,4 +1,4 @@
-use bus::REPORT_BYE;
+use bus::{ControllerStatus, ReportKind};
 
 use super::{Battery, Resources};
 use crate::Ineligible;
@@ -12,7 +12,7 @@ fn the_resource_list_follows_the_reports() {
     r.battery = 123.5;
     r.cpu_time_us = 4567;
     r.rss_kib = 8910;
-    r.status = 2;
+    r.status = ControllerStatus::TRAVELLING;
     r.assignment_epoch = 4;
     a.observe(&r).unwrap();
     a.end_of_tick(5);
@@ -23,7 +23,7 @@ fn the_resource_list_follows_the_reports() {
     );
     assert_eq!(
         (e.status, e.assignment_epoch, e.last_heard),
-        (2, 4, Some(5))
+        (ControllerStatus::TRAVELLING, 4, Some(5))
     );
     assert_eq!(e.position, nav::Point::new(12.0, 34.0));
 }
@@ -79,7 +79,7 @@ fn the_resource_list_reads_every_robot_against_its_reserve() {
     );
     // A robot out of the RobotList is not available, whatever its battery.
     let mut bye = report(3, 1, 1, (10.0, 10.0));
-    bye.kind = REPORT_BYE;
+    bye.kind = ReportKind::BYE;
     a.observe(&bye).unwrap();
     assert!(!a.resources().available(3));
 }

@@ -1,4 +1,4 @@
-use bus::ATTEMPT_SUCCESS;
+use bus::AttemptOutcome;
 
 use crate::estimate::logistic_step;
 use crate::testing::*;
@@ -63,7 +63,7 @@ fn the_epoch_reward_is_the_damage_prevented_against_the_unsuppressed_twin() {
                 i as f32,
             );
             if robot < hits {
-                r = attempt(r, 7, tick - 1, ATTEMPT_SUCCESS);
+                r = attempt(r, 7, tick - 1, AttemptOutcome::SUCCESS);
             }
             a.observe(&r).unwrap();
         }

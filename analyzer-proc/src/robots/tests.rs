@@ -1,4 +1,4 @@
-use bus::{ATTEMPT_FAILURE, ATTEMPT_SUCCESS, REPORT_BYE, REPORT_HELLO};
+use bus::{AttemptOutcome, ReportKind};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -11,7 +11,7 @@ fn robots_leave_on_bye_on_loss_and_after_missed_ticks() {
     let mut a = analyzer();
     for id in 0..4 {
         let mut hello = report(id, 0, 0, (0.0, 0.0));
-        hello.kind = REPORT_HELLO;
+        hello.kind = ReportKind::HELLO;
         a.observe(&hello).unwrap();
     }
     assert!(!a.end_of_tick(0), "HELLO alone does not place a robot");
@@ -27,7 +27,7 @@ fn robots_leave_on_bye_on_loss_and_after_missed_ticks() {
     assert_eq!(a.active_robots(), 4);
 
     let mut bye = report(0, 4, 0, (10.0, 10.0));
-    bye.kind = REPORT_BYE;
+    bye.kind = ReportKind::BYE;
     a.observe(&bye).unwrap();
     a.robot_lost(1);
     for tick in 4..=8 {
@@ -56,14 +56,16 @@ fn an_attempt_repeated_in_several_reports_counts_once() {
     let mut a = analyzer();
     for tick in 1..=5 {
         let r = seeing(report(0, tick, 0, (38.0, 40.0)), 7, 0, FIRE, 0.4);
-        a.observe(&attempt(r, 7, 0, ATTEMPT_SUCCESS)).unwrap();
+        a.observe(&attempt(r, 7, 0, AttemptOutcome::SUCCESS))
+            .unwrap();
         a.end_of_tick(tick);
     }
     assert_eq!(a.quality().counts(0, 0), (1, 0));
     assert_eq!(a.robot(0).unwrap().successes, vec![1, 0]);
     // The next attempt counts.
     let r = seeing(report(0, 6, 0, (38.0, 40.0)), 7, 0, FIRE, 0.4);
-    a.observe(&attempt(r, 7, 5, ATTEMPT_FAILURE)).unwrap();
+    a.observe(&attempt(r, 7, 5, AttemptOutcome::FAILURE))
+        .unwrap();
     assert_eq!(a.quality().counts(0, 0), (1, 1));
 }
 

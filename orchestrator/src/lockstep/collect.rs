@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use bus::{NONE, PRESENCE_HELLO, REPORT_BYE, REPORT_TICK, ROLE_ANALYZER, Wake};
+use bus::{NONE, PresenceRole, PresenceState, ReportKind, Wake};
 
 use super::Lockstep;
 use super::crew::Liveness;
@@ -67,7 +67,7 @@ impl Lockstep<'_> {
         self.ports.inbox.reports.drain(|r| {
             let id = r.meta.sender as usize;
             match r.kind {
-                REPORT_TICK if r.tick == tick as u64 && !gate.has_answered(id) => {
+                ReportKind::TICK if r.tick == tick as u64 && !gate.has_answered(id) => {
                     // Back from a hang, it is waited for again from the next tick.
                     let was = crew.answered(Role::Robot(id as u32), tick);
                     gate.robot_answered(id, was == Liveness::Up);
@@ -79,12 +79,17 @@ impl Lockstep<'_> {
                     }
                     m.last_report[id] = Some(r);
                 }
-                REPORT_BYE => {
+                ReportKind::BYE => {
                     // It leaves cleanly (SIGTERM): that is its fault's detection.
                     let was = crew.left(id, tick, Instant::now());
                     gate.robot_left(id, was == Liveness::Up);
                 }
-                _ => {}
+                // A late or repeated answer: the tick it answers is closed or counted.
+                ReportKind::TICK => {}
+                // The handshake's kinds: robots are not restarted, so none is awaited now.
+                ReportKind::HELLO | ReportKind::READY => {}
+                // The port's validation rejected and counted any other kind.
+                ReportKind(_) => {}
             }
         })?;
         Ok(())
@@ -140,10 +145,12 @@ impl Lockstep<'_> {
         let mut rejoined = false;
         self.ports.inbox.presence.drain(|p| {
             let role = match p.role {
-                ROLE_ANALYZER => Role::Analyzer,
-                _ => Role::Planner,
+                PresenceRole::ANALYZER => Role::Analyzer,
+                PresenceRole::PLANNER => Role::Planner,
+                // The port's validation rejected and counted any other role.
+                PresenceRole(_) => return,
             };
-            rejoined |= p.state == PRESENCE_HELLO && crew.hello(role, tick);
+            rejoined |= p.state == PresenceState::HELLO && crew.hello(role, tick);
         })?;
         if rejoined {
             // The map again, for the newcomer (history reaches a late subscriber only with

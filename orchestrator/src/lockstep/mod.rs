@@ -37,7 +37,7 @@ use std::ffi::OsString;
 use std::time::{Duration, Instant};
 
 use bus::liveness::Sweeper;
-use bus::{AnalyzerStatus, Bus, BusConfig, FRAME_STOP, REPORT_BYE, RobotReport, RobotSense, Wake};
+use bus::{AnalyzerStatus, Bus, BusConfig, FrameFlags, ReportKind, RobotReport, RobotSense, Wake};
 use indicatif::ProgressBar;
 
 use crate::config::{ClockMode, RunConfig};
@@ -307,7 +307,7 @@ impl<'r> Lockstep<'r> {
         }
         self.ports.outbox.frames.send_with(
             0,
-            |h| h.flags = FRAME_STOP,
+            |h| h.flags = FrameFlags::STOP,
             |_| RobotSense::default(),
         )?;
         let deadline = Instant::now() + Duration::from_secs(2);
@@ -320,7 +320,7 @@ impl<'r> Lockstep<'r> {
             }
             let (crew, m) = (&mut self.crew, &mut self.m);
             inbox.reports.drain(|r| {
-                if r.kind == REPORT_BYE {
+                if r.kind == ReportKind::BYE {
                     let id = r.meta.sender as usize;
                     if crew.stopped(id) {
                         left_to_leave -= 1;

@@ -6,7 +6,7 @@ use bus::topics::{
     ReportTopic,
 };
 use bus::{
-    Bus, BusError, REPORT_TICK, RobotReport, SENDER_ORCHESTRATOR, Subscriber, WaitSet, Waiter,
+    Bus, BusError, ReportKind, RobotReport, SENDER_ORCHESTRATOR, Subscriber, WaitSet, Waiter,
 };
 
 use crate::faults::{Corruption, FaultPlan};
@@ -158,7 +158,7 @@ impl Corrupter {
             ),
             Corruption::Report => {
                 let mut r = RobotReport {
-                    kind: REPORT_TICK,
+                    kind: ReportKind::TICK,
                     ..Default::default()
                 };
                 r.velocity.x = f32::NAN;

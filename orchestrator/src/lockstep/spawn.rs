@@ -10,9 +10,7 @@ use std::time::{Duration, Instant};
 
 use analyzer_proc::config as analyzer_config;
 use bus::topics::ReportTopic;
-use bus::{
-    BusConfig, PRESENCE_HELLO, REPORT_HELLO, REPORT_READY, ROLE_ANALYZER, ROLE_PLANNER, Wake,
-};
+use bus::{BusConfig, PresenceRole, PresenceState, ReportKind, Wake};
 
 use super::Lockstep;
 use crate::config::RunConfig;
@@ -87,13 +85,16 @@ impl Lockstep<'_> {
             &inbox.reports,
             self.swarm,
             &mut hello,
-            REPORT_HELLO,
+            ReportKind::HELLO,
             timeout,
             || {
                 inbox.presence.drain(|p| match (p.role, p.state) {
-                    (ROLE_ANALYZER, PRESENCE_HELLO) => analyzer_up = true,
-                    (ROLE_PLANNER, PRESENCE_HELLO) => planner_up = true,
-                    _ => {}
+                    (PresenceRole::ANALYZER, PresenceState::HELLO) => analyzer_up = true,
+                    (PresenceRole::PLANNER, PresenceState::HELLO) => planner_up = true,
+                    // A process that leaves before the clock starts is reaped below.
+                    (PresenceRole::ANALYZER | PresenceRole::PLANNER, PresenceState::BYE) => {}
+                    // The port's validation rejected and counted any other role or state.
+                    (PresenceRole(_), PresenceState(_)) => {}
                 })?;
                 Ok(match (analyzer_up, planner_up) {
                     (false, _) => Some("analyzer"),
@@ -112,7 +113,7 @@ impl Lockstep<'_> {
             &inbox.reports,
             self.swarm,
             &mut ready,
-            REPORT_READY,
+            ReportKind::READY,
             timeout,
             || Ok(None),
         )
@@ -192,7 +193,7 @@ fn await_robots(
     reports: &bus::Subscriber<ReportTopic>,
     swarm: &mut Swarm,
     seen: &mut [bool],
-    kind: u32,
+    kind: ReportKind,
     timeout: Duration,
     mut others: impl FnMut() -> Result<Option<&'static str>, RunError>,
 ) -> Result<(), RunError> {

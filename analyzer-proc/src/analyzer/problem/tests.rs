@@ -1,4 +1,4 @@
-use bus::{ATTEMPT_FAILURE, ATTEMPT_SUCCESS, Limits, MAX_SEEN_FIRES, Validate};
+use bus::{AttemptOutcome, Limits, MAX_SEEN_FIRES, Validate};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -194,7 +194,7 @@ fn per_robot_quality_is_shrunk_toward_the_type() {
     let mut a = Analyzer::new(cfg, &paper_map()).unwrap();
     // Robot 0 fails 20 times on brush, robot 1 (same type) succeeds 20 times.
     for tick in 1..=20u64 {
-        for (robot, outcome) in [(0, ATTEMPT_FAILURE), (1, ATTEMPT_SUCCESS)] {
+        for (robot, outcome) in [(0, AttemptOutcome::FAILURE), (1, AttemptOutcome::SUCCESS)] {
             let r = seeing(
                 report(robot, tick, 0, (38.0, 38.0 + robot as f32)),
                 7,

@@ -1,4 +1,4 @@
-use bus::{ATTEMPT_FAILURE, ATTEMPT_SUCCESS};
+use bus::AttemptOutcome;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -16,9 +16,9 @@ fn snapshot_and_restore_resume_the_lists_and_the_learning() {
             r = seeing(r, 7, 1, FIRE, 0.4 + 0.001 * tick as f32);
             if tick > 0 {
                 let o = if rng.random_bool(0.4) {
-                    ATTEMPT_SUCCESS
+                    AttemptOutcome::SUCCESS
                 } else {
-                    ATTEMPT_FAILURE
+                    AttemptOutcome::FAILURE
                 };
                 r = attempt(r, 7, tick - 1, o);
             }
@@ -50,7 +50,7 @@ fn snapshot_and_restore_resume_the_lists_and_the_learning() {
             seeing(report(0, 30, 0, (30.0, 40.0)), 7, 1, FIRE, 0.43),
             7,
             28,
-            ATTEMPT_SUCCESS,
+            AttemptOutcome::SUCCESS,
         );
         x.observe(&r).unwrap();
         x.end_of_tick(30);
