@@ -408,13 +408,12 @@ fn main() {
             "candidates": r.candidates,
         }));
     }
-    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     let doc = serde_json::json!({
         "bench": "analyzer-proc epoch",
         "iterations": iterations,
         "grids_ms": grids_ms,
         "field_ms": { "p50": field_ms_p50, "p99": field_ms_p99 },
-        "loadavg": load.trim(),
+        "loadavg": benchkit::load_average(),
         "wall_s": started.elapsed().as_secs_f64(),
         "rows": json_rows,
     });

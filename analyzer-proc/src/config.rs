@@ -7,7 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Objective of the allocation (MODEL.md), as the problem carries it to the planner.
+/// Objective of the allocation (`docs/MODEL.md`), as the problem carries it to the planner.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Objective {
@@ -26,7 +26,7 @@ pub enum EffectModel {
     /// robot supplies over the horizon. Needed when one robot cannot beat a fire alone.
     #[default]
     RateShare,
-    /// `e_ij = p̂ · x̄_ij`: MODEL.md read literally (one robot's removal probability).
+    /// `e_ij = p̂ · x̄_ij`: `docs/MODEL.md` read literally (one robot's removal probability).
     Probability,
 }
 
@@ -38,7 +38,7 @@ pub enum GoalValue {
     /// horizon if nobody suppressed it (the damage per tick at stake).
     #[default]
     Damage,
-    /// `w_j = P_k · q_k / G`: MODEL.md's reading of the paper's eq. 5–6.
+    /// `w_j = P_k · q_k / G`: `docs/MODEL.md`'s reading of the paper's eq. 5–6.
     Paper,
 }
 

@@ -63,7 +63,7 @@
 //!   and knock-down balance; the closed-loop test showed it);
 //! - effect (`rate_share`, default) `e_ij = p̂_iκ · x̄_ij / max(1, r_j)`: the expected successes
 //!   the robot delivers within the horizon (`p̂·W`) as a share of those the goal needs
-//!   (`r_j·H`); when one robot suffices (`r_j ≤ 1`) it is MODEL.md's `p̂·x̄`. With
+//!   (`r_j·H`); when one robot suffices (`r_j ≤ 1`) it is `docs/MODEL.md`'s `p̂·x̄`. With
 //!   `probability`, `e_ij = p̂·x̄_ij` always. Why: in the world a fire is beaten only by a crew
 //!   whose success rate exceeds its growth (brush needs about 6 successes per tick at intensity
 //!   ½); read as a probability, two good robots would look like a near-certain removal and a
@@ -78,9 +78,9 @@
 //! - value (`damage`, default) `w_j = q_κ · Ī_k / G`, `Ī_k` the mean intensity over the horizon
 //!   of the unsuppressed logistic from `I_k` at rate `ĝ_κ` ([`estimate::mean_logistic`]). The
 //!   world's damage per tick is `danger × intensity`, so this is the damage per tick at stake.
-//!   MODEL.md's `w_j = P_k q_k` (`paper`) also weighs by the type's occurrence frequency; for a
-//!   fire that already burns its occurrence is certain, and weighing a burning rare-type fire
-//!   below an equally dangerous and intense common one has no basis in the damage, so `P_k` is
+//!   `docs/MODEL.md`'s `w_j = P_k q_k` (`paper`) also weighs by the type's occurrence frequency;
+//!   for a fire that already burns its occurrence is certain, and weighing a burning rare-type
+//!   fire below an equally dangerous and intense common one has no basis in the damage, so `P_k` is
 //!   estimated and reported but not used by default. The intensity matters: a fire at 0.9 does
 //!   twice the damage of one at 0.45, and a small fire is valued by what it grows into;
 //! - capacity `u_j`: the type's `crews` split over `G' = min(G, crews)` goals (the first ones

@@ -10,6 +10,21 @@ pub fn load_average() -> String {
         .unwrap_or_else(|e| format!("unknown ({e})"))
 }
 
+/// The 1, 5 and 15 minute load averages of [`load_average`] alone, or its `unknown (why)`.
+pub fn load_averages() -> String {
+    averages(&load_average())
+}
+
+fn averages(line: &str) -> String {
+    if line.starts_with("unknown") {
+        return line.to_string();
+    }
+    line.split_whitespace()
+        .take(3)
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -24,5 +39,13 @@ mod tests {
             .collect();
         assert_eq!(averages.len(), 3, "{line}");
         assert!(averages.iter().all(|a| *a >= 0.0), "{line}");
+    }
+
+    #[test]
+    fn the_load_averages_are_the_first_three_fields() {
+        assert_eq!(averages("0.52 0.58 0.59 1/402 12345"), "0.52 0.58 0.59");
+        assert_eq!(averages("unknown (gone)"), "unknown (gone)");
+        let three = load_averages();
+        assert_eq!(three.split_whitespace().count(), 3, "{three}");
     }
 }

@@ -351,7 +351,7 @@ fn remove(scope: &RunScope) -> Result<Leftovers, BusError> {
 
 /// Leaves nothing of the runs in `scope` behind when dropped, also when its owner panics: kills
 /// their processes that are still there, waits for them to be gone, then removes their files.
-/// The guard of every test that makes a run.
+/// The guard of every test that makes a run, of an orchestrator run and of a bus benchmark row.
 #[derive(Debug)]
 pub struct RunGuard {
     scope: RunScope,

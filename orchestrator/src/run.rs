@@ -7,6 +7,7 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use bus::liveness::RunGuard;
 use bus::{AnalyzerStatus, BusConfig, RobotReport};
 
 use crate::config::{RunConfig, bus_capacity};
@@ -20,18 +21,6 @@ use crate::report::{
 use crate::scenario::Scenario;
 use crate::swarm::{Role, Swarm, children_of_self, describe_exit};
 use crate::world::World;
-
-/// Removes a run's bus files when dropped: after every port of this process is gone and the
-/// children have exited.
-struct RunFiles(BusConfig);
-
-impl Drop for RunFiles {
-    fn drop(&mut self) {
-        if let Err(e) = bus::liveness::purge(&self.0) {
-            tracing::warn!(error = %e, "cannot remove the run's bus files");
-        }
-    }
-}
 
 /// Runs one swarm and writes `report.json`, `timeline.csv` and the figures into
 /// `config.out_dir`. Returns the report.
@@ -68,7 +57,7 @@ pub fn run(config: &RunConfig) -> Result<Report, RunError> {
     } else {
         let bus_config = BusConfig::unique(&std::env::temp_dir(), robots)?;
         // Declared first, dropped last: the files go after the children and the ports.
-        let files = RunFiles(bus_config.clone());
+        let files = RunGuard::new(&bus_config);
         let mut swarm = Swarm::new();
         let measured = lockstep::drive(config, &bus_config, &mut swarm, &mut world)?;
         // Every port of this process is gone (drive returned); let the children leave, then

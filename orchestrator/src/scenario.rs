@@ -198,7 +198,7 @@ pub struct FireType {
     /// Range of the starting intensity of random arrivals, `(low, high)`.
     pub initial_intensity: (f64, f64),
     /// How many robots can work one fire of this type in one tick (the room at its front,
-    /// MODEL.md's per-goal capacity `u_j`); the ones nearest its centre get to. `None`:
+    /// `docs/MODEL.md`'s per-goal capacity `u_j`); the ones nearest its centre get to. `None`:
     /// no limit.
     pub crews: Option<u32>,
 }
@@ -225,7 +225,7 @@ pub struct SuppressionModel {
     pub out_below: f64,
 }
 
-/// Objective of the allocation (see MODEL.md).
+/// Objective of the allocation (see `docs/MODEL.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Objective {

@@ -1215,13 +1215,6 @@ fn run_sequence(
     Ok(seq)
 }
 
-/// `/proc/loadavg` (the machine is shared; timings depend on it).
-fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "unknown".into())
-}
-
 /// Runs the benchmark, prints the table to stdout and writes the JSON report.
 pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
     let mut report = Report {
@@ -1240,9 +1233,10 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
     );
     print!("{out}");
     out.clear();
-    report
-        .notes
-        .push(format!("load average at the start: {}", load_average()));
+    report.notes.push(format!(
+        "load average at the start: {}",
+        benchkit::load_averages()
+    ));
     let mut families = vec![
         paper_family(cfg.quick)?,
         small_family(cfg.quick)?,
@@ -1294,9 +1288,10 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
         }
     }
     report.notes.extend(notes);
-    report
-        .notes
-        .push(format!("load average at the end: {}", load_average()));
+    report.notes.push(format!(
+        "load average at the end: {}",
+        benchkit::load_averages()
+    ));
     for n in &report.notes {
         println!("note: {n}");
     }

@@ -1,6 +1,6 @@
 //! Seeded random instances for tests and the benchmark.
 //!
-//! The "field" family follows MODEL.md: robots and threats on the unit square, the cost of a
+//! The "field" family follows `docs/MODEL.md`: robots and threats on the unit square, the cost of a
 //! pair is the travel distance plus a fixed working cost, the normalised performance degree
 //! `x̄_ij = (d_worst - d_ij) / (d_worst - d_best)` (eq. 3 with the sign corrected) falls with
 //! the distance, `e_ij = p_i · (0.3 + 0.7 x̄_ij)` with a robot quality `p_i`, and goal values

@@ -5,11 +5,11 @@
 //!   (threats persist while robots and single goals come and go); otherwise a new state is made
 //!   (least recently used states are evicted beyond [`MemoryConfig::max_states`]).
 //! - **Action**: factored per robot, `a = (robot id, goal id)`.
-//! - **Update** (MODEL.md): `Q(s,a) <- (1-α) Q(s,a) + α (r + γ max_a' Q(s',a'))`, where `r` is
-//!   the robot's share of the prevented damage reported by [`Memory::reward`] (a goal's reward
-//!   split among its robots in proportion to `-ln(1-e_ij)`, their share of the log-survival),
-//!   and `max_a'` runs over the same robot's actions in the next epoch's state `s'`. The update
-//!   is applied once both the reward and the next state are known.
+//! - **Update** (`docs/MODEL.md`): `Q(s,a) <- (1-α) Q(s,a) + α (r + γ max_a' Q(s',a'))`, where
+//!   `r` is the robot's share of the prevented damage reported by [`Memory::reward`] (a goal's
+//!   reward split among its robots in proportion to `-ln(1-e_ij)`, their share of the
+//!   log-survival), and `max_a'` runs over the same robot's actions in the next epoch's state
+//!   `s'`. The update is applied once both the reward and the next state are known.
 //! - **Use**: the state's most recent solutions, mapped onto the new problem by robot and goal
 //!   ids (never by row index), are injected as particles; the other particles' initial keys mix
 //!   the random keys with the robot's normalised Q-values ([`MemoryConfig::bias_weight`]).

@@ -4,9 +4,9 @@
 //! "cost ... by robot i") and its columns as the goals, one goal per threat `T*`, so
 //! `c_ij = TABLE_II[i][j]` (a printed 0 is a zero cost, not an ineligible pair). Table III keeps
 //! only its per-threat row `f(x_ij)` (its sparse body did not survive the text extraction, see
-//! MODEL.md), so every robot gets that threat's quality: `e_ij = TABLE_III_F[j]`. The paper gives
-//! no `P_k q_k` for the example, so every goal is worth `w_j = 1`, and no `C_des`, so the
-//! benchmark uses budgets 0.5, 1, 2 and none.
+//! `docs/MODEL.md`), so every robot gets that threat's quality: `e_ij = TABLE_III_F[j]`. The
+//! paper gives no `P_k q_k` for the example, so every goal is worth `w_j = 1`, and no `C_des`,
+//! so the benchmark uses budgets 0.5, 1, 2 and none.
 
 use crate::model::{ModelError, ObjectiveKind, Problem, ProblemSpec};
 

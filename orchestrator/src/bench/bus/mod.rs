@@ -24,6 +24,7 @@ use bus::bench::baseline::{
 };
 use bus::bench::probe::{FaninTopic, FanoutTopic, PingTopic, PongTopic};
 use bus::clock::monotonic_ns;
+use bus::liveness::RunGuard;
 use bus::{Bus, BusConfig, BusError, WaitSet, WakeMode};
 use rand::{RngExt, SeedableRng};
 
@@ -300,18 +301,26 @@ struct RowRun {
     config: BusConfig,
     dir: PathBuf,
     board: Board,
+    /// Last, so that the board is closed before the run's files go.
+    _guard: RunGuard,
 }
 
 impl RowRun {
     fn new(peers: u32) -> Result<Self, BenchError> {
         let config = BusConfig::unique(&std::env::temp_dir(), peers.max(2))?;
+        let _guard = RunGuard::new(&config);
         let dir = config.root.join("bench");
         std::fs::create_dir_all(&dir).map_err(|source| BenchError::Io {
             what: format!("create {}", dir.display()),
             source,
         })?;
         let board = Board::open(&config)?;
-        Ok(Self { config, dir, board })
+        Ok(Self {
+            config,
+            dir,
+            board,
+            _guard,
+        })
     }
 
     fn wait_ready(&self, peers: u32, children: &mut Peers) -> Result<(), BenchError> {
@@ -329,12 +338,6 @@ impl RowRun {
                 )));
             }
         }
-    }
-}
-
-impl Drop for RowRun {
-    fn drop(&mut self) {
-        let _ = bus::liveness::purge(&self.config);
     }
 }
 
