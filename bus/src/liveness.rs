@@ -447,11 +447,17 @@ fn pid_alive(pid: i32) -> bool {
 /// directories under `base`. An orchestrator killed with SIGKILL cannot clean up after itself;
 /// the next one does. A run whose orchestrator pid is alive (or reused) is left alone.
 pub fn purge_stale_runs(base: &Path) -> Result<StaleRuns, BusError> {
+    purge_stale_runs_in(Path::new(SHM_DIR), base)
+}
+
+/// [`purge_stale_runs`] over the shared-memory files in `shm_dir` (a test's own directory:
+/// in /dev/shm, any run starting meanwhile would race it for the same stale files).
+fn purge_stale_runs_in(shm_dir: &Path, base: &Path) -> Result<StaleRuns, BusError> {
     let me = std::process::id() as i32;
     let stale = |pid: i32| pid != me && !pid_alive(pid);
     let mut removed = StaleRuns::default();
-    let entries = std::fs::read_dir(SHM_DIR).map_err(|source| BusError::Cleanup {
-        path: SHM_DIR.into(),
+    let entries = std::fs::read_dir(shm_dir).map_err(|source| BusError::Cleanup {
+        path: shm_dir.display().to_string(),
         source,
     })?;
     for entry in entries.flatten() {
@@ -490,28 +496,48 @@ mod tests {
     #[test]
     fn stale_runs_of_dead_owners_are_removed_and_live_ones_kept() {
         let base = tempfile::tempdir().unwrap();
+        let shm = tempfile::tempdir().unwrap();
         // A pid far above pid_max cannot be alive.
         let dead = 2_000_000_000;
-        let _files = RunGuard::new(RunScope::owner(dead, base.path()));
         let me = std::process::id();
         let dead_root = base.path().join(format!("swarm-bus-{dead}_0_1"));
         let live_root = base.path().join(format!("swarm-bus-{me}_0_1"));
         std::fs::create_dir_all(&dead_root).unwrap();
         std::fs::create_dir_all(&live_root).unwrap();
-        let dead_shm = Path::new(SHM_DIR).join(format!("sw{dead}_0_1_test"));
+        let dead_shm = shm.path().join(format!("sw{dead}_0_1_test"));
+        let live_shm = shm.path().join(format!("sw{me}_0_1_test"));
         std::fs::write(&dead_shm, b"x").unwrap();
-        let removed = purge_stale_runs(base.path()).unwrap();
-        assert!(removed.roots >= 1 && removed.shm_files >= 1, "{removed:?}");
+        std::fs::write(&live_shm, b"x").unwrap();
+        let removed = purge_stale_runs_in(shm.path(), base.path()).unwrap();
+        assert_eq!((removed.roots, removed.shm_files), (1, 1));
         assert!(!dead_root.exists() && !dead_shm.exists());
-        assert!(live_root.exists());
+        assert!(live_root.exists() && live_shm.exists());
     }
 
     /// What an orchestrator's runs left, found by its pid: the shm files and roots of all of
     /// them, and nothing of another orchestrator's.
     #[test]
     fn an_owner_scope_finds_and_purges_every_run_of_its_orchestrator() {
+        // The two owners are live processes of this test: files of a dead pid would be purged
+        // as stale by any run that starts meanwhile (other tests start runs in parallel).
+        struct Alive(std::process::Child);
+        impl Drop for Alive {
+            fn drop(&mut self) {
+                let _ = self.0.kill();
+                let _ = self.0.wait();
+            }
+        }
+        let spawn = || {
+            Alive(
+                std::process::Command::new("sleep")
+                    .arg("600")
+                    .spawn()
+                    .unwrap(),
+            )
+        };
+        let (owner_process, other_process) = (spawn(), spawn());
+        let (owner, other) = (owner_process.0.id(), other_process.0.id());
         let base = tempfile::tempdir().unwrap();
-        let (owner, other) = (2_000_000_001u32, 2_000_000_002u32);
         let _files = [owner, other].map(|pid| RunGuard::new(RunScope::owner(pid, base.path())));
         for pid in [owner, other] {
             for run in 0..2 {
