@@ -247,30 +247,11 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-/// CPU time of the calling thread: the solver's own work, without the time the (shared,
-/// 2-core) machine gave to other processes.
-fn thread_cpu() -> Duration {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime only writes the timespec we pass, which lives on this stack frame;
-    // CLOCK_THREAD_CPUTIME_ID is supported by Linux.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return Duration::ZERO;
-    }
-    Duration::new(
-        ts.tv_sec.max(0) as u64,
-        ts.tv_nsec.clamp(0, 999_999_999) as u32,
-    )
-}
-
 /// Runs `f` and returns its result with the thread CPU time it took, in ms.
 fn with_cpu<R>(f: impl FnOnce() -> R) -> (R, f64) {
-    let start = thread_cpu();
+    let start = solver::thread_cpu_time();
     let r = f();
-    (r, ms(thread_cpu().saturating_sub(start)))
+    (r, ms(solver::thread_cpu_time().saturating_sub(start)))
 }
 
 fn ms(d: Duration) -> f64 {

@@ -26,6 +26,29 @@ pub enum Command {
     Solve(SolveArgs),
     /// Run the benchmark: print the table and write it as JSON.
     Bench(BenchArgs),
+    /// Write a seeded weapon–target instance in the WTA text format (the public files'
+    /// distribution: values 1..=100, p uniform in [0, 1)).
+    GenerateWta(GenerateWtaArgs),
+}
+
+/// Arguments of `generate-wta`.
+#[derive(Debug, clap::Args)]
+pub struct GenerateWtaArgs {
+    /// Weapons `m`.
+    #[arg(long)]
+    pub weapons: usize,
+    /// Targets `n`.
+    #[arg(long)]
+    pub targets: usize,
+    /// Uses per weapon `μ`.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub uses: u32,
+    /// RNG seed (ChaCha8).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output file (default: stdout).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// Solver choice on the command line.
@@ -78,6 +101,10 @@ pub struct SolveArgs {
     /// Maximum PSO iterations.
     #[arg(long, default_value_t = u64::MAX)]
     pub max_iterations: u64,
+    /// The time limit counts this thread's CPU time instead of wall time (for measurements on
+    /// a shared machine).
+    #[arg(long)]
+    pub cpu_time: bool,
     /// Print one JSON object instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -129,7 +156,27 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             wta_dir: args.wta_dir,
             only: args.only,
         }),
+        Command::GenerateWta(args) => generate_wta_cmd(&args),
     }
+}
+
+fn generate_wta_cmd(args: &GenerateWtaArgs) -> anyhow::Result<()> {
+    let text = crate::generate::WtaInstance::random(
+        args.weapons,
+        args.targets,
+        args.uses as usize,
+        args.seed,
+    )
+    .to_text();
+    match &args.out {
+        Some(path) => std::fs::write(path, text)
+            .with_context(|| format!("writing {}", path.display()))?,
+        None => std::io::stdout()
+            .lock()
+            .write_all(text.as_bytes())
+            .context("writing the instance")?,
+    }
+    Ok(())
 }
 
 fn solve_cmd(args: &SolveArgs) -> anyhow::Result<()> {
@@ -145,6 +192,7 @@ fn solve_cmd(args: &SolveArgs) -> anyhow::Result<()> {
         seed: args.seed,
         time_limit: Some(Duration::from_millis(args.time_limit_ms)),
         max_iterations: args.max_iterations,
+        cpu_time: args.cpu_time,
         ..SolveOptions::default()
     };
     let solution = solver::solve(&problem, &opts)

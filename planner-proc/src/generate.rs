@@ -136,3 +136,53 @@ pub fn goal_only_optimum(pb: &Problem) -> f64 {
     marginals.sort_by(|a, b| b.total_cmp(a));
     marginals.iter().take(allowed).sum()
 }
+
+/// A weapon–target instance in the form of the public WTA files (Andersen, Pavlikov & Toffolo
+/// 2022): integer target values uniform in 1..=100 and kill probabilities uniform in [0, 1),
+/// which is how the files in `shared/bench/wta` are distributed (values 1..100, p from 6e-5 to
+/// 0.99998, flat over its deciles).
+#[derive(Debug, Clone, PartialEq)]
+pub struct WtaInstance {
+    /// Uses per weapon `μ`.
+    pub uses: usize,
+    /// Target values `V_j`.
+    pub values: Vec<u32>,
+    /// `p[i][j]`: weapon `i` destroys target `j`.
+    pub p: Vec<Vec<f64>>,
+}
+
+impl WtaInstance {
+    /// A seeded instance of `weapons` weapons, `targets` targets and `uses` uses per weapon.
+    pub fn random(weapons: usize, targets: usize, uses: usize, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let values = (0..targets).map(|_| rng.random_range(1..=100u32)).collect();
+        let p = (0..weapons)
+            .map(|_| (0..targets).map(|_| rng.random::<f64>()).collect())
+            .collect();
+        Self { uses, values, p }
+    }
+
+    /// The WTA text format (`m n mu`, the values, `i j p` lines; p with 12 decimals like the
+    /// files).
+    pub fn to_text(&self) -> String {
+        use std::fmt::Write as _;
+        let (m, n) = (self.p.len(), self.values.len());
+        let mut out = String::with_capacity(24 * m * n + 8 * n + 32);
+        let _ = writeln!(out, "{m} {n} {}", self.uses);
+        for v in &self.values {
+            let _ = writeln!(out, "{v}");
+        }
+        for (i, row) in self.p.iter().enumerate() {
+            for (j, p) in row.iter().enumerate() {
+                let _ = writeln!(out, "{i} {j} {p:.12}");
+            }
+        }
+        out
+    }
+
+    /// The problem, read back from [`Self::to_text`] so that it equals what a file of this
+    /// instance would give.
+    pub fn problem(&self) -> Result<Problem, crate::instance::InstanceError> {
+        crate::instance::parse(&self.to_text(), crate::instance::Format::Wta)
+    }
+}

@@ -126,5 +126,6 @@ pub(crate) fn branch_and_bound(pb: &Problem, clock: &Clock) -> Result<Run, Solve
         iterations: search.nodes,
         proved: true,
         trace: Vec::new(),
+        upper_bound: None,
     })
 }

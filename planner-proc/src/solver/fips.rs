@@ -175,6 +175,7 @@ pub(crate) fn run(
             iterations: 0,
             proved: true,
             trace: Vec::new(),
+            upper_bound: None,
         };
     }
     let layout = Layout::new(pb);
@@ -382,6 +383,7 @@ pub(crate) fn run(
         iterations: iteration,
         proved,
         trace: swarm.trace,
+        upper_bound: None,
     }
 }
 

@@ -2,6 +2,7 @@
 //! with every solve.
 
 pub mod bound;
+pub mod copies;
 pub mod exact;
 pub mod fips;
 pub mod greedy;
@@ -60,6 +61,9 @@ pub struct SolveOptions {
     pub bound_iterations: u32,
     /// Record the improvement trace in [`Solution::trace`].
     pub trace: bool,
+    /// `time_limit` and the trace's times count this thread's CPU time instead of wall time
+    /// (for benchmarks on a shared machine, where wall time depends on the other load).
+    pub cpu_time: bool,
 }
 
 impl Default for SolveOptions {
@@ -74,6 +78,7 @@ impl Default for SolveOptions {
             local_search: true,
             bound_iterations: 100,
             trace: false,
+            cpu_time: false,
         }
     }
 }
@@ -169,20 +174,39 @@ pub fn solve_warm(
         return Err(SolveError::Options("swarm_size must be at least 2".into()));
     }
     let start = Instant::now();
-    let clock = Clock::new(start, opts.time_limit);
-    let ub = bound::upper_bound(problem, opts.bound_iterations, clock.fraction(0.2));
+    let clock = if opts.cpu_time {
+        Clock::cpu(start, opts.time_limit)
+    } else {
+        Clock::new(start, opts.time_limit)
+    };
+    let weapons = match opts.algorithm {
+        Algorithm::Fips => copies::weapons_if_applicable(problem),
+        _ => None,
+    };
+    // With copies the convex relaxation of the copy search replaces the iterative bounds,
+    // whose slot and concave relaxations are far weaker there.
+    let bound_iterations = if weapons.is_some() {
+        0
+    } else {
+        opts.bound_iterations
+    };
+    let ub = bound::upper_bound(problem, bound_iterations, clock.fraction(0.2));
     let mut run = match opts.algorithm {
         Algorithm::Greedy => {
             let (ev, picks) = greedy::best_greedy(problem);
             Run::finish_from(ev, picks)
         }
         Algorithm::Exact => exact::branch_and_bound(problem, &clock)?,
-        Algorithm::Fips => fips::run(problem, opts, warm, &clock, ub.value),
+        Algorithm::Fips => match &weapons {
+            Some(weapons) => copies::run(problem, weapons, opts, warm, &clock, ub.value),
+            None => fips::run(problem, opts, warm, &clock, ub.value),
+        },
     };
+    let ub = run.upper_bound.map_or(ub.value, |b| b.min(ub.value));
     if run.trace.is_empty() || !opts.trace {
         run.trace.clear();
     }
-    Ok(finish(problem, opts.algorithm, run, ub.value, start))
+    Ok(finish(problem, opts.algorithm, run, ub, start))
 }
 
 /// Raw result of a solver before the common bookkeeping.
@@ -192,6 +216,8 @@ pub(crate) struct Run {
     pub iterations: u64,
     pub proved: bool,
     pub trace: Vec<TracePoint>,
+    /// A bound on `W` the solver found itself (tighter than the common one), if any.
+    pub upper_bound: Option<f64>,
 }
 
 impl Run {
@@ -201,6 +227,7 @@ impl Run {
             iterations,
             proved: false,
             trace: Vec::new(),
+            upper_bound: None,
         }
     }
 }
@@ -226,11 +253,13 @@ fn finish(problem: &Problem, algorithm: Algorithm, run: Run, ub: f64, start: Ins
     }
 }
 
-/// Deadline bookkeeping shared by the solvers.
+/// Deadline bookkeeping shared by the solvers: wall time, or this thread's CPU time.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Clock {
     pub start: Instant,
     pub deadline: Option<Instant>,
+    /// CPU mode: the thread's CPU time at the start and the limit.
+    cpu: Option<(Duration, Option<Duration>)>,
 }
 
 impl Clock {
@@ -238,19 +267,56 @@ impl Clock {
         Self {
             start,
             deadline: limit.map(|l| start + l),
+            cpu: None,
+        }
+    }
+    /// A clock whose limit and elapsed time are this thread's CPU time.
+    pub fn cpu(start: Instant, limit: Option<Duration>) -> Self {
+        Self {
+            start,
+            deadline: None,
+            cpu: Some((thread_cpu_time(), limit)),
         }
     }
     pub fn expired(&self) -> bool {
-        self.deadline.is_some_and(|d| Instant::now() >= d)
+        match self.cpu {
+            Some((_, limit)) => limit.is_some_and(|l| self.elapsed() >= l),
+            None => self.deadline.is_some_and(|d| Instant::now() >= d),
+        }
     }
-    /// A deadline at `frac` of the remaining limit.
+    /// A wall deadline at `frac` of the remaining limit (CPU mode: of the remaining CPU time).
     pub fn fraction(&self, frac: f64) -> Option<Instant> {
-        self.deadline.map(|d| {
-            let now = Instant::now();
-            now + d.saturating_duration_since(now).mul_f64(frac)
-        })
+        let now = Instant::now();
+        let left = match self.cpu {
+            Some((_, limit)) => limit.map(|l| l.saturating_sub(self.elapsed())),
+            None => self.deadline.map(|d| d.saturating_duration_since(now)),
+        };
+        left.map(|l| now + l.mul_f64(frac))
     }
+    /// Time since the start: wall time, or in CPU mode this thread's CPU time.
     pub fn elapsed(&self) -> Duration {
-        self.start.elapsed()
+        match self.cpu {
+            Some((at, _)) => thread_cpu_time().saturating_sub(at),
+            None => self.start.elapsed(),
+        }
     }
+}
+
+/// CPU time of the calling thread: its own work, without the time the (shared) machine gave
+/// to other processes. Zero if the clock cannot be read.
+pub fn thread_cpu_time() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime only writes the timespec we pass, which lives on this stack frame;
+    // CLOCK_THREAD_CPUTIME_ID is supported by Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return Duration::ZERO;
+    }
+    Duration::new(
+        ts.tv_sec.max(0) as u64,
+        ts.tv_nsec.clamp(0, 999_999_999) as u32,
+    )
 }

@@ -1,0 +1,108 @@
+//! The assignment neighbourhood on counts: lift one copy from each of a set of targets (and
+//! every free copy) and put them back by a maximum-weight matching of copies to targets, each
+//! target taking at most one of them. Exact for that restriction, because with at most one
+//! lifted copy per target the gains of the lifted copies do not interact; the origins are one
+//! matching, so the result is never worse.
+
+use super::shots::Shots;
+use crate::solver::local::max_weight_matching;
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+
+/// Candidate targets per lifted copy in the matching (besides its origin).
+const COLUMNS_PER_COPY: usize = 8;
+
+/// Reassigns one copy of each of `targets` plus the free copies. Applies the matching if it
+/// lowers `S` by more than `eps`, marking changed targets in `dirty`; returns whether it did.
+pub(crate) fn reassign(
+    s: &mut Shots<'_>,
+    targets: &[usize],
+    rng: &mut ChaCha8Rng,
+    dirty: &mut [bool],
+    eps: f64,
+) -> bool {
+    let before = s.value;
+    let nw = s.weapons();
+    // Lifted copies: (weapon, origin target).
+    let mut rows: Vec<(usize, Option<usize>)> = Vec::with_capacity(targets.len());
+    for w in 0..nw {
+        for _ in 0..s.free(w) {
+            rows.push((w, None));
+        }
+    }
+    for &t in targets {
+        let on: u32 = (0..nw).map(|w| s.count(w, t)).sum();
+        if on == 0 {
+            continue;
+        }
+        let mut pick = rng.random_range(0..on);
+        for w in 0..nw {
+            let c = s.count(w, t);
+            if pick < c {
+                s.remove(w, t);
+                rows.push((w, Some(t)));
+                break;
+            }
+            pick -= c;
+        }
+    }
+    // Columns: each copy's best targets and the origins (a matching onto the others would
+    // be worse for the copies kept out of them anyway only rarely; this keeps the cubic step
+    // small on large instances).
+    let m = s.m;
+    let mut col_of = vec![usize::MAX; m];
+    let mut cols: Vec<usize> = Vec::new();
+    let mut ranked: Vec<(f64, usize)> = Vec::with_capacity(m);
+    let per_row = COLUMNS_PER_COPY.max(rows.len().div_ceil(nw.max(1)));
+    for &(w, origin) in &rows {
+        ranked.clear();
+        ranked.extend((0..m).map(|t| (s.gain(w, t), t)).filter(|g| g.0 > 0.0));
+        let take = per_row.min(ranked.len());
+        if take > 0 && take < ranked.len() {
+            ranked.select_nth_unstable_by(take - 1, |a, b| b.0.total_cmp(&a.0));
+        }
+        for t in ranked[..take].iter().map(|g| g.1).chain(origin) {
+            if col_of[t] == usize::MAX {
+                col_of[t] = cols.len();
+                cols.push(t);
+            }
+        }
+    }
+    let mut gains = vec![f64::NEG_INFINITY; rows.len() * cols.len()];
+    for (r, &(w, _)) in rows.iter().enumerate() {
+        for (c, &t) in cols.iter().enumerate() {
+            let g = s.gain(w, t);
+            if g > 0.0 {
+                gains[r * cols.len() + c] = g;
+            }
+        }
+    }
+    let chosen = max_weight_matching(rows.len(), cols.len(), &gains);
+    let mut placed = Vec::with_capacity(rows.len());
+    for (r, c) in chosen.iter().enumerate() {
+        if let Some(c) = *c {
+            s.add(rows[r].0, cols[c]);
+            placed.push((rows[r].0, cols[c]));
+        }
+    }
+    if s.value < before - eps {
+        for &(_, t) in &placed {
+            dirty[t] = true;
+        }
+        for &(_, origin) in &rows {
+            if let Some(t) = origin {
+                dirty[t] = true;
+            }
+        }
+        return true;
+    }
+    for &(w, t) in &placed {
+        s.remove(w, t);
+    }
+    for &(w, origin) in &rows {
+        if let Some(t) = origin {
+            s.add(w, t);
+        }
+    }
+    false
+}

@@ -1,0 +1,309 @@
+//! The weapon–target form with copies (the WTA files with μ > 1 uses per weapon): robots with
+//! identical rows are one weapon with a count, and the search runs on counts.
+//!
+//! Start: the greedy answer (and memorised ones), descended by shifts and swaps. Then an
+//! iterated local search: a kick lifts the copies of a few weapons that compete for the same
+//! targets and puts them back greedily with noise; descent; then the multi-weapon
+//! neighbourhood ([`vlsn`]) on sets grown from the kicked weapons. The convex relaxation
+//! ([`relax`]) gives a lower bound on the surviving value, reported as the upper bound on `W`.
+
+mod assign;
+mod moves;
+mod relax;
+pub mod shots;
+mod vlsn;
+
+pub use shots::{Weapons, weapons_if_applicable};
+
+use super::{Clock, Run, SolveOptions, TracePoint, WarmStart, greedy};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use shots::Shots;
+use vlsn::Reoptimiser;
+
+/// Largest number of `(state, choice)` pairs of one DP step of the multi-weapon neighbourhood
+/// (10 000 = four weapons of three uses).
+const MAX_PAIRS: usize = 10_000;
+/// Targets beyond their current ones that each weapon of a reoptimised set may move to.
+const EXTRA_TARGETS: usize = 3;
+/// Kicks without a new best after which the search returns to the best.
+const RESTART_AFTER: u64 = 200;
+/// Share of kicks that end with a multi-weapon reoptimisation.
+const DP_SHARE: f64 = 0.1;
+/// Most copies one assignment step lifts (the Hungarian method is cubic in them: 250 copies
+/// onto their best targets take about 20 ms).
+const MAX_LIFTED: usize = 250;
+
+/// `(state, choice)` pairs of one DP step over weapons with these uses.
+fn pairs(mu: &[u32]) -> usize {
+    mu.iter()
+        .map(|&u| (u as usize + 1) * (u as usize + 2) / 2)
+        .product()
+}
+
+/// Improvements below this (relative to Σw) are noise.
+fn epsilon(s: &Shots<'_>) -> f64 {
+    1e-12 * s.pb.total_weight().max(1.0)
+}
+
+/// The search state besides the two solutions.
+struct Search<'a> {
+    weapons: &'a Weapons,
+    rng: ChaCha8Rng,
+    reopt: Reoptimiser,
+    dirty: Vec<bool>,
+    eps: f64,
+    since_best: u64,
+}
+
+impl Search<'_> {
+    /// Grows a set of weapons from `seed` through shared targets: a member's target, then a
+    /// weapon shooting at it, while the DP stays within its limits.
+    fn grow_set(&mut self, s: &Shots<'_>, seed: usize, out: &mut Vec<usize>) {
+        out.clear();
+        out.push(seed);
+        let nw = s.weapons();
+        for _ in 0..4 * nw.min(16) {
+            let w = out[self.rng.random_range(0..out.len())];
+            let on: Vec<usize> = (0..s.m).filter(|&j| s.count(w, j) > 0).collect();
+            let Some(&t) = on.get(self.rng.random_range(0..on.len().max(1))) else {
+                break;
+            };
+            let shooters: Vec<usize> = (0..nw)
+                .filter(|&k| s.count(k, t) > 0 && !out.contains(&k))
+                .collect();
+            let next = if shooters.is_empty() {
+                self.rng.random_range(0..nw)
+            } else {
+                shooters[self.rng.random_range(0..shooters.len())]
+            };
+            if out.contains(&next) {
+                continue;
+            }
+            let mut mu: Vec<u32> = out.iter().map(|&k| s.mu[k]).collect();
+            mu.push(s.mu[next]);
+            if pairs(&mu) > MAX_PAIRS || vlsn::states(&mu) > vlsn::MAX_STATES {
+                break;
+            }
+            out.push(next);
+        }
+    }
+
+    /// Multi-weapon reoptimisation of sets grown from each of `seeds`. Returns whether `S` fell.
+    fn reoptimise(&mut self, s: &mut Shots<'_>, seeds: &[usize]) -> bool {
+        let mut set = Vec::new();
+        let mut improved = false;
+        for &w in seeds {
+            self.grow_set(s, w, &mut set);
+            improved |= self
+                .reopt
+                .run(s, &set, EXTRA_TARGETS, &mut self.dirty, self.eps);
+        }
+        if improved {
+            moves::descend(s, &mut self.dirty, self.eps);
+        }
+        improved
+    }
+
+    /// Assignment step on `size` random targets that have copies on them, plus `with`.
+    fn assign_step(&mut self, s: &mut Shots<'_>, size: usize, with: &[usize]) -> bool {
+        let mut targets: Vec<usize> = with.to_vec();
+        let mut others: Vec<usize> = (0..s.m)
+            .filter(|&t| !with.contains(&t) && s.surv[t] < 1.0)
+            .collect();
+        super::local::shuffle(&mut others, &mut self.rng);
+        targets.extend(others.into_iter().take(size.saturating_sub(targets.len())));
+        let improved = assign::reassign(s, &targets, &mut self.rng, &mut self.dirty, self.eps);
+        if improved {
+            moves::descend(s, &mut self.dirty, self.eps);
+        }
+        improved
+    }
+
+    /// Local optimum of shifts, swaps, assignment steps (until three in a row fail) and
+    /// reoptimisation of a set around every weapon.
+    fn polish(&mut self, s: &mut Shots<'_>) {
+        self.dirty.fill(true);
+        moves::descend(s, &mut self.dirty, self.eps);
+        let mut fails = 0;
+        while fails < 3 {
+            if self.assign_step(s, MAX_LIFTED, &[]) {
+                fails = 0;
+            } else {
+                fails += 1;
+            }
+        }
+        let all: Vec<usize> = (0..s.weapons()).collect();
+        self.reoptimise(s, &all);
+        s.recompute();
+    }
+
+    /// One kick from `cur`: lift a few competing weapons, put them back greedily with noise,
+    /// descend and reoptimise around them.
+    fn kick(&mut self, s: &mut Shots<'_>) {
+        let nw = s.weapons();
+        let mut lifted = Vec::new();
+        let seed = self.rng.random_range(0..nw);
+        self.grow_set(s, seed, &mut lifted);
+        let keep = self.rng.random_range(1..=lifted.len().min(2 + (self.since_best / 50) as usize));
+        lifted.truncate(keep.max(1));
+        for &w in &lifted {
+            for j in 0..s.m {
+                while s.count(w, j) > 0 {
+                    s.remove(w, j);
+                    self.dirty[j] = true;
+                }
+            }
+        }
+        let noise = self.rng.random_range(0.0..0.5);
+        moves::place_free(s, &lifted, noise, &mut self.rng, self.eps);
+        for &w in &lifted {
+            for j in 0..s.m {
+                if s.count(w, j) > 0 {
+                    self.dirty[j] = true;
+                }
+            }
+        }
+        moves::descend(s, &mut self.dirty, self.eps);
+        let touched: Vec<usize> = (0..s.m)
+            .filter(|&j| lifted.iter().any(|&w| s.count(w, j) > 0))
+            .collect();
+        let size = self.rng.random_range(touched.len()..=touched.len().max(MAX_LIFTED));
+        self.assign_step(s, size, &touched);
+        if self.rng.random_bool(DP_SHARE) {
+            self.reoptimise(s, &lifted[..1]);
+        }
+    }
+}
+
+/// The start: the better of the greedy answer and the memorised assignments, counted.
+fn start<'a>(pb: &'a crate::model::Problem, weapons: &Weapons, warm: &WarmStart) -> Shots<'a> {
+    let (g, _) = greedy::best_greedy(pb);
+    let mut best = Shots::from_raw(pb, weapons, g.raw_assignment());
+    for a in &warm.assignments {
+        let raw: Vec<u32> = (0..pb.robots())
+            .map(|i| {
+                a.get(i)
+                    .copied()
+                    .flatten()
+                    .filter(|&j| j < pb.goals())
+                    .map_or(crate::model::IDLE, |j| j as u32)
+            })
+            .collect();
+        let s = Shots::from_raw(pb, weapons, &raw);
+        if s.value < best.value {
+            best = s;
+        }
+    }
+    best
+}
+
+/// Runs the copy search. `ub` (on `W`) lets it stop once the answer is proved optimal; the
+/// returned run carries the convex relaxation's bound.
+pub(crate) fn run(
+    pb: &crate::model::Problem,
+    weapons: &Weapons,
+    opts: &SolveOptions,
+    warm: &WarmStart,
+    clock: &Clock,
+    ub: f64,
+) -> Run {
+    let total = pb.total_weight();
+    let mut cur = start(pb, weapons, warm);
+    let mut search = Search {
+        weapons,
+        rng: ChaCha8Rng::seed_from_u64(opts.seed),
+        reopt: Reoptimiser::default(),
+        dirty: vec![true; pb.goals()],
+        eps: epsilon(&cur),
+        since_best: 0,
+    };
+    let mut trace = Vec::new();
+    let record = |trace: &mut Vec<TracePoint>, iteration: u64, s: &Shots<'_>| {
+        trace.push(TracePoint {
+            iteration,
+            elapsed: clock.elapsed(),
+            objective: total - s.value,
+        });
+    };
+    let greedy_value = cur.value;
+    if opts.local_search {
+        search.polish(&mut cur);
+    }
+    tracing::debug!(
+        greedy = greedy_value,
+        polished = cur.value,
+        elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
+        "copies: start"
+    );
+    let bound_stop = clock.fraction(0.2);
+    let lower = relax::survival_lower_bound(&cur, opts.bound_iterations, &|| {
+        bound_stop.is_some_and(|d| std::time::Instant::now() >= d)
+    });
+    let ub = ub.min(total - lower.max(0.0));
+    tracing::debug!(
+        lower,
+        elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
+        "copies: lower bound on S"
+    );
+    let proved_at = ub * (1.0 - 1e-12) - 1e-12;
+    let mut best = cur.clone();
+    let mut prev = cur.clone();
+    record(&mut trace, 0, &best);
+    let (mut iteration, mut last_improvement) = (0u64, 0u64);
+    let mut proved = total - best.value >= proved_at;
+    while opts.local_search && !proved && iteration < opts.max_iterations && !clock.expired() {
+        iteration += 1;
+        prev.copy_from(&cur);
+        search.kick(&mut cur);
+        if iteration.is_multiple_of(64) {
+            cur.recompute();
+        }
+        if cur.value < best.value - search.eps {
+            cur.recompute();
+            best.copy_from(&cur);
+            search.since_best = 0;
+            last_improvement = iteration;
+            record(&mut trace, iteration, &best);
+            proved = total - best.value >= proved_at;
+        } else {
+            search.since_best += 1;
+            // Accept non-worsening kicks, now and then one a little worse; return to the best
+            // after a while without progress.
+            let slack = if search.rng.random_bool(0.1) {
+                1e-3 * best.value
+            } else {
+                0.0
+            };
+            if search.since_best.is_multiple_of(RESTART_AFTER) {
+                cur.copy_from(&best);
+            } else if cur.value > prev.value + slack + search.eps {
+                cur.copy_from(&prev);
+            }
+        }
+        if opts
+            .stall_iterations
+            .is_some_and(|s| iteration - last_improvement >= s)
+        {
+            break;
+        }
+    }
+    tracing::debug!(
+        best = best.value,
+        kicks = iteration,
+        dp_calls = search.reopt.calls,
+        dp_improved = search.reopt.improved,
+        "copies: done"
+    );
+    let raw = best.to_raw(search.weapons);
+    Run {
+        assignment: raw
+            .iter()
+            .map(|&a| (a != crate::model::IDLE).then_some(a as usize))
+            .collect(),
+        iterations: iteration,
+        proved,
+        trace,
+        upper_bound: Some(ub),
+    }
+}
