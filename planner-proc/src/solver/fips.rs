@@ -158,33 +158,15 @@ impl<'a> Swarm<'a> {
     }
 }
 
-/// Runs the memetic FIPS. `ub` lets it stop as soon as the answer is proved optimal.
-pub(crate) fn run(
+/// Seeds: the greedy answer (polished), then memorised assignments (repaired and polished).
+fn seeds(
     pb: &Problem,
     opts: &SolveOptions,
     warm: &WarmStart,
     clock: &Clock,
-    ub: f64,
-) -> Run {
+    rng: &mut ChaCha8Rng,
+) -> Vec<Vec<u32>> {
     let n = pb.robots();
-    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
-    let mut ev = Evaluator::new(pb);
-    if n == 0 || pb.goals() == 0 {
-        return Run {
-            assignment: vec![None; n],
-            iterations: 0,
-            proved: true,
-            trace: Vec::new(),
-            upper_bound: None,
-        };
-    }
-    let layout = Layout::new(pb);
-    let dim = layout.dim;
-    let size = opts.swarm_size;
-    let proved_at = ub * (1.0 - 1e-12) - 1e-12;
-
-    // Seeds: the greedy answer (polished), then memorised assignments, then random keys mixed
-    // with the memory's bias.
     let mut seeds: Vec<Vec<u32>> = Vec::new();
     let (mut g, _) = greedy::best_greedy(pb);
     if opts.local_search {
@@ -194,25 +176,37 @@ pub(crate) fn run(
             let robots = distinct_on_goals(&g, &all);
             local::reassign_optimally(&mut g, &robots)
         } else {
-            local::budget_seed(&mut g, &mut rng)
+            local::budget_seed(&mut g, rng)
         };
         if improved {
             local::descend(&mut g, clock);
         }
     }
     seeds.push(g.raw_assignment().to_vec());
-    for a in warm.assignments.iter().take(size.saturating_sub(2)) {
-        ev = Evaluator::from_assignment(pb, a);
+    for a in warm.assignments.iter().take(opts.swarm_size.saturating_sub(2)) {
+        let mut ev = Evaluator::from_assignment(pb, a);
         repair::repair(&mut ev);
         if opts.local_search {
             local::descend(&mut ev, clock);
         }
         seeds.push(ev.raw_assignment().to_vec());
     }
+    seeds
+}
 
-    // Random particles start with as many idle robots as the greedy answer has, so that the
-    // repair does not have to undo a full random assignment under a tight budget.
-    let idle_share = seeds[0].iter().filter(|&&a| a == IDLE).count() as f64 / n as f64;
+/// Random particles. They start with as many idle robots as the greedy answer has, so that the
+/// repair does not have to undo a full random assignment under a tight budget; particles past
+/// the seeds mix the memory's bias into their keys.
+fn random_particles(
+    pb: &Problem,
+    layout: &Layout,
+    size: usize,
+    idle_share: f64,
+    warm: &WarmStart,
+    seeds: usize,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Particle> {
+    let (n, dim) = (pb.robots(), layout.dim);
     let mut particles = Vec::with_capacity(size);
     for p in 0..size {
         let mut x: Vec<f64> = (0..dim).map(|_| rng.random::<f64>()).collect();
@@ -222,18 +216,9 @@ pub(crate) fn run(
             }
         }
         if let Some(bias) = &warm.key_bias
-            && p >= seeds.len()
+            && p >= seeds
         {
-            let beta = warm.bias_weight.clamp(0.0, 1.0);
-            for i in 0..n {
-                let off = layout.offsets[i];
-                x[off] *= 1.0 - beta;
-                for (o, &j) in pb.candidates(i).iter().enumerate() {
-                    let b = bias.get(i).and_then(|r| r.get(j as usize)).copied();
-                    let b = b.unwrap_or(0.0).clamp(0.0, 1.0);
-                    x[off + 1 + o] = (1.0 - beta) * x[off + 1 + o] + beta * b;
-                }
-            }
+            mix_bias(pb, layout, bias, warm.bias_weight, &mut x);
         }
         let v: Vec<f64> = (0..dim).map(|_| rng.random_range(-0.1..0.1)).collect();
         particles.push(Particle {
@@ -244,6 +229,184 @@ pub(crate) fn run(
             best_value: f64::NEG_INFINITY,
         });
     }
+    particles
+}
+
+/// Mixes the per (robot, goal) preference `bias` into keys `x` with weight `weight`.
+fn mix_bias(pb: &Problem, layout: &Layout, bias: &[Vec<f64>], weight: f64, x: &mut [f64]) {
+    let beta = weight.clamp(0.0, 1.0);
+    for i in 0..pb.robots() {
+        let off = layout.offsets[i];
+        x[off] *= 1.0 - beta;
+        for (o, &j) in pb.candidates(i).iter().enumerate() {
+            let b = bias.get(i).and_then(|r| r.get(j as usize)).copied();
+            let b = b.unwrap_or(0.0).clamp(0.0, 1.0);
+            x[off + 1 + o] = (1.0 - beta) * x[off + 1 + o] + beta * b;
+        }
+    }
+}
+
+/// Split the work about evenly between the swarm and the iterated local search: a swarm step
+/// costs about size·dim·|N| key updates, a kick about one descent pass (n·candidates moves plus
+/// n²/2 swaps). Deterministic, so a fixed seed and iteration budget replay.
+fn kicks_per_iteration(size: usize, dim: usize, n: usize) -> usize {
+    let swarm_work = (size * dim * 4) as f64;
+    let kick_work = (dim + n * n / 2) as f64;
+    (swarm_work / kick_work).round().clamp(1.0, 50.0) as usize
+}
+
+impl<'a> Swarm<'a> {
+    /// Personal bests of the initial swarm: seeds as given, the others decoded and repaired.
+    fn init_bests(&mut self, seeds: &[Vec<u32>], ev: &mut Evaluator<'a>) {
+        for p in 0..self.particles.len() {
+            let assign = if p < seeds.len() {
+                seeds[p].clone()
+            } else {
+                self.layout
+                    .decode(self.pb, &self.particles[p].x, &mut self.decoded);
+                ev.set_raw(&self.decoded);
+                repair::repair(ev);
+                ev.raw_assignment().to_vec()
+            };
+            ev.set_raw(&assign);
+            let value = ev.value();
+            self.set_personal_best(p, &assign, value);
+            if p < seeds.len() {
+                // Seeds also move from where they were found.
+                let part = &mut self.particles[p];
+                part.x.copy_from_slice(&part.best_x);
+            }
+            if value > self.best_value {
+                self.best_value = value;
+                self.best_assign.copy_from_slice(&assign);
+            }
+        }
+    }
+
+    /// Moves particle `p` by the FIPS rule and decodes it into `self.decoded`.
+    fn fly(&mut self, p: usize, hood: &[usize], rng: &mut ChaCha8Rng) {
+        let coef = PHI / hood.len() as f64;
+        // Take p's position out; its neighbours (never p itself) stay readable.
+        let mut x = std::mem::take(&mut self.particles[p].x);
+        let mut v = std::mem::take(&mut self.particles[p].v);
+        for d in 0..self.layout.dim {
+            let xd = x[d];
+            let mut pull = 0.0;
+            for &k in hood {
+                pull += rng.random::<f64>() * coef * (self.particles[k].best_x[d] - xd);
+            }
+            let vd = (CHI * (v[d] + pull)).clamp(-VMAX, VMAX);
+            v[d] = vd;
+            x[d] = xd + vd;
+        }
+        self.layout.decode(self.pb, &x, &mut self.decoded);
+        let part = &mut self.particles[p];
+        part.x = x;
+        part.v = v;
+    }
+
+    /// One swarm iteration: every particle flies, is repaired and updates the bests (a new
+    /// global best is polished and offered to the ILS). Returns whether the best improved.
+    fn iterate(
+        &mut self,
+        hoods: &[Vec<usize>],
+        ev: &mut Evaluator<'a>,
+        ils: &mut Ils,
+        ctx: (&SolveOptions, &Clock, &mut ChaCha8Rng),
+    ) -> bool {
+        let (opts, clock, rng) = ctx;
+        let mut improved = false;
+        for (p, hood) in hoods.iter().enumerate() {
+            self.fly(p, hood, rng);
+            ev.set_raw(&self.decoded);
+            repair::repair(ev);
+            let value = ev.value();
+            if value > self.particles[p].best_value {
+                let assign = ev.raw_assignment().to_vec();
+                self.set_personal_best(p, &assign, value);
+            }
+            if value > self.best_value + local::epsilon(ev) {
+                if opts.local_search {
+                    local::descend(ev, clock);
+                    let assign = ev.raw_assignment().to_vec();
+                    let value = ev.value();
+                    self.set_personal_best(p, &assign, value);
+                }
+                self.best_value = ev.value();
+                self.best_assign.copy_from_slice(ev.raw_assignment());
+                ils.offer(&self.best_assign, self.best_value);
+                improved = true;
+            }
+            if clock.expired() {
+                break;
+            }
+        }
+        improved
+    }
+
+    /// `kicks` ILS kicks; a find better than the swarm's best joins the swarm in place of the
+    /// worst personal best. Returns whether the best improved.
+    fn ils_round(
+        &mut self,
+        kicks: usize,
+        ev: &mut Evaluator<'a>,
+        ils: &mut Ils,
+        clock: &Clock,
+        rng: &mut ChaCha8Rng,
+    ) -> bool {
+        let mut improved = false;
+        for _ in 0..kicks {
+            if clock.expired() {
+                break;
+            }
+            if !ils.kick(ev, rng, clock) {
+                continue;
+            }
+            let (assign, value) = ils.best();
+            if value > self.best_value + local::epsilon(ev) {
+                self.best_value = value;
+                self.best_assign.copy_from_slice(assign);
+                let worst = (0..self.particles.len())
+                    .min_by(|&a, &b| {
+                        self.particles[a]
+                            .best_value
+                            .total_cmp(&self.particles[b].best_value)
+                    })
+                    .unwrap_or(0);
+                let assign = assign.to_vec();
+                self.set_personal_best(worst, &assign, value);
+                improved = true;
+            }
+        }
+        improved
+    }
+}
+
+/// Runs the memetic FIPS. `ub` lets it stop as soon as the answer is proved optimal.
+pub(crate) fn run(
+    pb: &Problem,
+    opts: &SolveOptions,
+    warm: &WarmStart,
+    clock: &Clock,
+    ub: f64,
+) -> Run {
+    let n = pb.robots();
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    if n == 0 || pb.goals() == 0 {
+        return Run {
+            assignment: vec![None; n],
+            iterations: 0,
+            proved: true,
+            trace: Vec::new(),
+            upper_bound: None,
+        };
+    }
+    let layout = Layout::new(pb);
+    let (dim, size) = (layout.dim, opts.swarm_size);
+    let proved_at = ub * (1.0 - 1e-12) - 1e-12;
+    let seeds = seeds(pb, opts, warm, clock, &mut rng);
+    let idle_share = seeds[0].iter().filter(|&&a| a == IDLE).count() as f64 / n as f64;
+    let particles = random_particles(pb, &layout, size, idle_share, warm, seeds.len(), &mut rng);
     let mut swarm = Swarm {
         pb,
         layout,
@@ -253,117 +416,20 @@ pub(crate) fn run(
         trace: Vec::new(),
         decoded: vec![IDLE; n],
     };
-    for p in 0..size {
-        let assign = if p < seeds.len() {
-            seeds[p].clone()
-        } else {
-            swarm
-                .layout
-                .decode(pb, &swarm.particles[p].x, &mut swarm.decoded);
-            ev.set_raw(&swarm.decoded);
-            repair::repair(&mut ev);
-            ev.raw_assignment().to_vec()
-        };
-        ev.set_raw(&assign);
-        let value = ev.value();
-        swarm.set_personal_best(p, &assign, value);
-        if p < seeds.len() {
-            // Seeds also move from where they were found.
-            let part = &mut swarm.particles[p];
-            part.x.copy_from_slice(&part.best_x);
-        }
-        if value > swarm.best_value {
-            swarm.best_value = value;
-            swarm.best_assign.copy_from_slice(&assign);
-        }
-    }
+    let mut ev = Evaluator::new(pb);
+    swarm.init_bests(&seeds, &mut ev);
     swarm.record(0, clock);
     ev.set_raw(&swarm.best_assign);
     let mut ils = Ils::new(&ev);
     let hoods = neighbourhoods(size);
-    let mut iteration = 0u64;
-    let mut last_improvement = 0u64;
+    let (mut iteration, mut last_improvement) = (0u64, 0u64);
     let mut proved = swarm.best_value >= proved_at;
-    // Split the work about evenly between the swarm and the iterated local search: a swarm
-    // step costs about size·dim·|N| key updates, a kick about one descent pass (n·candidates
-    // moves plus n²/2 swaps). Deterministic, so a fixed seed and iteration budget replay.
-    let kicks_per_iteration = {
-        let swarm_work = (size * dim * 4) as f64;
-        let kick_work = (dim + n * n / 2) as f64;
-        (swarm_work / kick_work).round().clamp(1.0, 50.0) as usize
-    };
-
+    let kicks = kicks_per_iteration(size, dim, n);
     while !proved && iteration < opts.max_iterations && !clock.expired() {
         iteration += 1;
-        let mut improved = false;
-        for (p, hood) in hoods.iter().enumerate() {
-            let coef = PHI / hood.len() as f64;
-            // Take p's position out; its neighbours (never p itself) stay readable.
-            let mut x = std::mem::take(&mut swarm.particles[p].x);
-            let mut v = std::mem::take(&mut swarm.particles[p].v);
-            for d in 0..dim {
-                let xd = x[d];
-                let mut pull = 0.0;
-                for &k in hood {
-                    pull += rng.random::<f64>() * coef * (swarm.particles[k].best_x[d] - xd);
-                }
-                let vd = (CHI * (v[d] + pull)).clamp(-VMAX, VMAX);
-                v[d] = vd;
-                x[d] = xd + vd;
-            }
-            swarm.layout.decode(pb, &x, &mut swarm.decoded);
-            {
-                let part = &mut swarm.particles[p];
-                part.x = x;
-                part.v = v;
-            }
-            ev.set_raw(&swarm.decoded);
-            repair::repair(&mut ev);
-            let value = ev.value();
-            if value > swarm.particles[p].best_value {
-                let assign = ev.raw_assignment().to_vec();
-                swarm.set_personal_best(p, &assign, value);
-            }
-            if value > swarm.best_value + local::epsilon(&ev) {
-                if opts.local_search {
-                    local::descend(&mut ev, clock);
-                    let assign = ev.raw_assignment().to_vec();
-                    let value = ev.value();
-                    swarm.set_personal_best(p, &assign, value);
-                }
-                swarm.best_value = ev.value();
-                swarm.best_assign.copy_from_slice(ev.raw_assignment());
-                ils.offer(&swarm.best_assign, swarm.best_value);
-                improved = true;
-            }
-            if clock.expired() {
-                break;
-            }
-        }
+        let mut improved = swarm.iterate(&hoods, &mut ev, &mut ils, (opts, clock, &mut rng));
         if opts.local_search {
-            for _ in 0..kicks_per_iteration {
-                if clock.expired() {
-                    break;
-                }
-                if ils.kick(&mut ev, &mut rng, clock) {
-                    let (assign, value) = ils.best();
-                    if value > swarm.best_value + local::epsilon(&ev) {
-                        swarm.best_value = value;
-                        swarm.best_assign.copy_from_slice(assign);
-                        // The ILS's find joins the swarm in place of the worst personal best.
-                        let worst = (0..size)
-                            .min_by(|&a, &b| {
-                                swarm.particles[a]
-                                    .best_value
-                                    .total_cmp(&swarm.particles[b].best_value)
-                            })
-                            .unwrap_or(0);
-                        let assign = assign.to_vec();
-                        swarm.set_personal_best(worst, &assign, value);
-                        improved = true;
-                    }
-                }
-            }
+            improved |= swarm.ils_round(kicks, &mut ev, &mut ils, clock, &mut rng);
         }
         if improved {
             last_improvement = iteration;

@@ -64,6 +64,9 @@ pub struct SolveOptions {
     /// `time_limit` and the trace's times count this thread's CPU time instead of wall time
     /// (for benchmarks on a shared machine, where wall time depends on the other load).
     pub cpu_time: bool,
+    /// Use the copy search ([`copies`]) where it applies: weapon–target problems with robots
+    /// of identical rows. Off: FIPS on the robots (for comparison).
+    pub copies: bool,
 }
 
 impl Default for SolveOptions {
@@ -79,6 +82,7 @@ impl Default for SolveOptions {
             bound_iterations: 100,
             trace: false,
             cpu_time: false,
+            copies: true,
         }
     }
 }
@@ -180,7 +184,7 @@ pub fn solve_warm(
         Clock::new(start, opts.time_limit)
     };
     let weapons = match opts.algorithm {
-        Algorithm::Fips => copies::weapons_if_applicable(problem),
+        Algorithm::Fips if opts.copies => copies::weapons_if_applicable(problem),
         _ => None,
     };
     // With copies the convex relaxation of the copy search replaces the iterative bounds,
@@ -292,6 +296,18 @@ impl Clock {
             None => self.deadline.map(|d| d.saturating_duration_since(now)),
         };
         left.map(|l| now + l.mul_f64(frac))
+    }
+    /// The same clock with only `frac` of the remaining limit left.
+    pub fn shortened(&self, frac: f64) -> Self {
+        let mut c = *self;
+        match &mut c.cpu {
+            Some((_, limit)) => {
+                let used = self.elapsed();
+                *limit = limit.map(|l| used + l.saturating_sub(used).mul_f64(frac));
+            }
+            None => c.deadline = self.fraction(frac),
+        }
+        c
     }
     /// Time since the start: wall time, or in CPU mode this thread's CPU time.
     pub fn elapsed(&self) -> Duration {

@@ -46,18 +46,16 @@ pub(crate) fn reassign(
             pick -= c;
         }
     }
-    // Columns: each copy's best targets and the origins (a matching onto the others would
-    // be worse for the copies kept out of them anyway only rarely; this keeps the cubic step
-    // small on large instances).
+    // Columns: the origins and each copy's best targets; every copy may take any of them
+    // (far-down targets matter: many copies share the same best ones).
     let m = s.m;
     let mut col_of = vec![usize::MAX; m];
     let mut cols: Vec<usize> = Vec::new();
     let mut ranked: Vec<(f64, usize)> = Vec::with_capacity(m);
-    let per_row = COLUMNS_PER_COPY.max(rows.len().div_ceil(nw.max(1)));
     for &(w, origin) in &rows {
         ranked.clear();
         ranked.extend((0..m).map(|t| (s.gain(w, t), t)).filter(|g| g.0 > 0.0));
-        let take = per_row.min(ranked.len());
+        let take = COLUMNS_PER_COPY.min(ranked.len());
         if take > 0 && take < ranked.len() {
             ranked.select_nth_unstable_by(take - 1, |a, b| b.0.total_cmp(&a.0));
         }

@@ -11,6 +11,8 @@ mod assign;
 mod moves;
 mod relax;
 pub mod shots;
+#[cfg(test)]
+mod tests;
 mod vlsn;
 
 pub use shots::{Weapons, weapons_if_applicable};
@@ -168,7 +170,13 @@ impl Search<'_> {
         let touched: Vec<usize> = (0..s.m)
             .filter(|&j| lifted.iter().any(|&w| s.count(w, j) > 0))
             .collect();
-        let size = self.rng.random_range(touched.len()..=touched.len().max(MAX_LIFTED));
+        let full: f64 = std::env::var("WTA_FULL").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0);
+        let cap: usize = std::env::var("WTA_CAP").ok().and_then(|v| v.parse().ok()).unwrap_or(MAX_LIFTED);
+        let size = if self.rng.random_bool(full) {
+            usize::MAX
+        } else {
+            self.rng.random_range(touched.len()..=touched.len().max(cap))
+        };
         self.assign_step(s, size, &touched);
         if self.rng.random_bool(DP_SHARE) {
             self.reoptimise(s, &lifted[..1]);
@@ -236,23 +244,16 @@ pub(crate) fn run(
         elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
         "copies: start"
     );
-    let bound_stop = clock.fraction(0.2);
-    let lower = relax::survival_lower_bound(&cur, opts.bound_iterations, &|| {
-        bound_stop.is_some_and(|d| std::time::Instant::now() >= d)
-    });
-    let ub = ub.min(total - lower.max(0.0));
-    tracing::debug!(
-        lower,
-        elapsed_ms = clock.elapsed().as_secs_f64() * 1e3,
-        "copies: lower bound on S"
-    );
     let proved_at = ub * (1.0 - 1e-12) - 1e-12;
+    // The search gets 95 % of the limit; the lower bound, from the best answer, the rest.
+    let search_clock = clock.shortened(0.95);
     let mut best = cur.clone();
     let mut prev = cur.clone();
     record(&mut trace, 0, &best);
     let (mut iteration, mut last_improvement) = (0u64, 0u64);
     let mut proved = total - best.value >= proved_at;
-    while opts.local_search && !proved && iteration < opts.max_iterations && !clock.expired() {
+    while opts.local_search && !proved && iteration < opts.max_iterations && !search_clock.expired()
+    {
         iteration += 1;
         prev.copy_from(&cur);
         search.kick(&mut cur);
@@ -288,7 +289,10 @@ pub(crate) fn run(
             break;
         }
     }
+    let lower = relax::survival_lower_bound(&best, opts.bound_iterations, &|| clock.expired());
+    let ub = ub.min(total - lower.max(0.0));
     tracing::debug!(
+        lower,
         best = best.value,
         kicks = iteration,
         dp_calls = search.reopt.calls,

@@ -7,6 +7,8 @@
 //! Gaps: on `W`, `(W_ref - W) / W_ref`; on the residual `R = Σw - W`, `(R - R_ref) / R_ref`
 //! (negative = better than the reference). Times are the whole solve, bound included.
 
+mod copies;
+
 use crate::generate::{self, FieldConfig};
 use crate::instance::{self, Format};
 use crate::memory::{EpochContext, EpochOutcome, GoalReward, Memory, MemoryConfig};
@@ -208,6 +210,8 @@ pub struct Report {
     pub instances: Vec<InstanceResult>,
     /// Memory sequences.
     pub sequences: Vec<SequenceResult>,
+    /// Weapon–target instances with several uses per weapon (`wta-copies`).
+    pub wta_copies: Vec<copies::CopiesInstance>,
     /// Notes (skipped parts and why).
     pub notes: Vec<String>,
 }
@@ -309,132 +313,141 @@ fn run_options(base: &SolveOptions, algorithm: Algorithm) -> SolveOptions {
     }
 }
 
-fn run_family(
-    spec: FamilySpec,
-    bound_iterations: u32,
-    report: &mut Report,
-    out: &mut String,
-) -> anyhow::Result<()> {
-    let mut memory = Memory::new(MemoryConfig::default())?;
-    let mut results = Vec::new();
-    let mut kind = String::new();
-    for (k, case) in spec.cases.iter().enumerate() {
-        let pb = &case.problem;
-        let ub = bound::upper_bound(pb, bound_iterations, None).value;
-        let mut runs: Vec<(String, Solution, f64)> = Vec::new();
-        let (fips, cpu) = with_cpu(|| solver::solve(pb, &run_options(&spec.fips, Algorithm::Fips)));
-        runs.push(("fips".into(), fips?, cpu));
-        let (with_memory, cpu) = with_cpu(|| {
-            memory.solve(
-                pb,
-                &run_options(&spec.fips, Algorithm::Fips),
-                &EpochContext { epoch: k as u64 },
-            )
-        });
-        runs.push(("fips+memory".into(), with_memory?, cpu));
-        let (greedy, cpu) =
-            with_cpu(|| solver::solve(pb, &run_options(&spec.fips, Algorithm::Greedy)));
-        runs.push(("greedy".into(), greedy?, cpu));
-        // Ablation: the same PSO (greedy seed, repair) without descent and iterated local search.
-        let (pso_only, cpu) = with_cpu(|| {
-            solver::solve(
-                pb,
-                &SolveOptions {
-                    local_search: false,
-                    ..run_options(&spec.fips, Algorithm::Fips)
-                },
-            )
-        });
-        runs.push(("fips-no-LS".into(), pso_only?, cpu));
-        if spec.exact {
-            let (ex, cpu) = with_cpu(|| {
-                solver::solve(
-                    pb,
-                    &SolveOptions {
-                        time_limit: Some(Duration::from_secs(120)),
-                        ..run_options(&spec.fips, Algorithm::Exact)
-                    },
-                )
-            });
-            runs.push((
-                "exact".into(),
-                ex.with_context(|| format!("exact on {}", case.name))?,
-                cpu,
-            ));
-        }
-        let best_found = runs
-            .iter()
-            .map(|(_, s, _)| s.objective)
-            .fold(f64::NEG_INFINITY, f64::max);
-        let (reference, reference_kind) = if let Some((v, kind)) = case.known {
-            (v, kind.to_string())
-        } else if spec.exact {
-            let ex = runs
-                .iter()
-                .find(|(n, _, _)| n == "exact")
-                .map(|(_, s, _)| s.objective);
-            (
-                ex.unwrap_or(best_found),
-                "exact (branch and bound)".to_string(),
-            )
-        } else if spec.reference_is_bound {
-            (ub, format!("upper bound ({bound_iterations} it.)"))
-        } else {
-            let mut best = best_found;
-            if let Some(limit) = spec.reference_run {
-                for seed in 1..=2u64 {
-                    let long = solver::solve(
-                        pb,
-                        &SolveOptions {
-                            seed: 1000 + seed,
-                            time_limit: Some(limit),
-                            max_iterations: u64::MAX,
-                            stall_iterations: None,
-                            ..spec.fips.clone()
-                        },
-                    )?;
-                    best = best.max(long.objective);
-                }
-            }
-            (best, "best found (all runs + 2 long FIPS runs)".to_string())
+/// The runs side by side on one instance: fips, fips+memory (the family's memory, fed the
+/// instances in order), greedy, fips-no-LS and exact where the family has it.
+fn solver_runs(
+    spec: &FamilySpec,
+    case: &Case,
+    epoch: u64,
+    memory: &mut Memory,
+) -> anyhow::Result<Vec<(String, Solution, f64)>> {
+    let pb = &case.problem;
+    let fips_opts = run_options(&spec.fips, Algorithm::Fips);
+    let mut runs: Vec<(String, Solution, f64)> = Vec::new();
+    let (fips, cpu) = with_cpu(|| solver::solve(pb, &fips_opts));
+    runs.push(("fips".into(), fips?, cpu));
+    let (with_memory, cpu) = with_cpu(|| memory.solve(pb, &fips_opts, &EpochContext { epoch }));
+    runs.push(("fips+memory".into(), with_memory?, cpu));
+    let (greedy, cpu) = with_cpu(|| solver::solve(pb, &run_options(&spec.fips, Algorithm::Greedy)));
+    runs.push(("greedy".into(), greedy?, cpu));
+    // Ablation: the same PSO (greedy seed, repair) without descent and iterated local search.
+    let no_ls = SolveOptions {
+        local_search: false,
+        ..fips_opts.clone()
+    };
+    let (pso_only, cpu) = with_cpu(|| solver::solve(pb, &no_ls));
+    runs.push(("fips-no-LS".into(), pso_only?, cpu));
+    if spec.exact {
+        let exact_opts = SolveOptions {
+            time_limit: Some(Duration::from_secs(120)),
+            ..run_options(&spec.fips, Algorithm::Exact)
         };
-        kind = reference_kind.clone();
-        let total = pb.total_weight();
-        let target = if spec.target_on_residual {
-            reference - spec.target_tol * (total - reference).max(0.0)
-        } else {
-            reference * (1.0 - spec.target_tol)
-        };
-        results.push(InstanceResult {
-            family: spec.name.to_string(),
-            name: case.name.clone(),
-            robots: pb.robots(),
-            goals: pb.goals(),
-            reference,
-            reference_kind,
-            total_weight: total,
-            upper_bound: ub,
-            runs: runs
-                .iter()
-                .map(|(name, s, cpu)| RunResult {
-                    solver: name.clone(),
-                    objective: s.objective,
-                    gap_w_pct: gap_w(reference, s.objective),
-                    gap_residual_pct: gap_r(total, reference, s.objective),
-                    elapsed_ms: ms(s.elapsed),
-                    cpu_ms: *cpu,
-                    feasible: s.feasible,
-                    iterations: s.iterations,
-                    time_to_target_ms: time_to(s, target),
-                })
-                .collect(),
-        });
+        let (ex, cpu) = with_cpu(|| solver::solve(pb, &exact_opts));
+        runs.push((
+            "exact".into(),
+            ex.with_context(|| format!("exact on {}", case.name))?,
+            cpu,
+        ));
     }
+    Ok(runs)
+}
+
+/// The reference W of one instance and what it is: known, exact, the bound, or the best found
+/// (with the family's extra long runs).
+fn reference(
+    spec: &FamilySpec,
+    case: &Case,
+    runs: &[(String, Solution, f64)],
+    ub: f64,
+    bound_iterations: u32,
+) -> anyhow::Result<(f64, String)> {
+    let best_found = runs
+        .iter()
+        .map(|(_, s, _)| s.objective)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if let Some((v, kind)) = case.known {
+        return Ok((v, kind.to_string()));
+    }
+    if spec.exact {
+        let ex = runs
+            .iter()
+            .find(|(n, _, _)| n == "exact")
+            .map(|(_, s, _)| s.objective);
+        return Ok((
+            ex.unwrap_or(best_found),
+            "exact (branch and bound)".to_string(),
+        ));
+    }
+    if spec.reference_is_bound {
+        return Ok((ub, format!("upper bound ({bound_iterations} it.)")));
+    }
+    let mut best = best_found;
+    if let Some(limit) = spec.reference_run {
+        for seed in 1..=2u64 {
+            let long = solver::solve(
+                &case.problem,
+                &SolveOptions {
+                    seed: 1000 + seed,
+                    time_limit: Some(limit),
+                    max_iterations: u64::MAX,
+                    stall_iterations: None,
+                    ..spec.fips.clone()
+                },
+            )?;
+            best = best.max(long.objective);
+        }
+    }
+    Ok((best, "best found (all runs + 2 long FIPS runs)".to_string()))
+}
+
+/// One instance's runs against its reference.
+fn instance_result(
+    spec: &FamilySpec,
+    case: &Case,
+    runs: &[(String, Solution, f64)],
+    (reference, reference_kind): (f64, String),
+    ub: f64,
+) -> InstanceResult {
+    let pb = &case.problem;
+    let total = pb.total_weight();
+    let target = if spec.target_on_residual {
+        reference - spec.target_tol * (total - reference).max(0.0)
+    } else {
+        reference * (1.0 - spec.target_tol)
+    };
+    InstanceResult {
+        family: spec.name.to_string(),
+        name: case.name.clone(),
+        robots: pb.robots(),
+        goals: pb.goals(),
+        reference,
+        reference_kind,
+        total_weight: total,
+        upper_bound: ub,
+        runs: runs
+            .iter()
+            .map(|(name, s, cpu)| RunResult {
+                solver: name.clone(),
+                objective: s.objective,
+                gap_w_pct: gap_w(reference, s.objective),
+                gap_residual_pct: gap_r(total, reference, s.objective),
+                elapsed_ms: ms(s.elapsed),
+                cpu_ms: *cpu,
+                feasible: s.feasible,
+                iterations: s.iterations,
+                time_to_target_ms: time_to(s, target),
+            })
+            .collect(),
+    }
+}
+
+/// Per solver medians and maxima over a family's instances.
+fn summarise(results: &[InstanceResult]) -> Vec<SolverSummary> {
     let solvers: Vec<String> = results
         .first()
         .map(|r| r.runs.iter().map(|x| x.solver.clone()).collect())
         .unwrap_or_default();
-    let summaries: Vec<SolverSummary> = solvers
+    solvers
         .iter()
         .map(|name| {
             let runs: Vec<&RunResult> = results
@@ -460,18 +473,63 @@ fn run_family(
                 median_time_to_target_ms: (tt.len() == runs.len()).then(|| median(&mut tt)),
             }
         })
-        .collect();
+        .collect()
+}
+
+/// The fips row per instance (small families only).
+fn print_instances(results: &[InstanceResult], out: &mut String) {
+    if results.len() > 8 {
+        return;
+    }
+    let _ = writeln!(
+        out,
+        "  {:<40} {:>13} {:>13} {:>9} {:>10} {:>12}",
+        "instance", "reference W", "fips W", "gapR %", "t->tgt ms", "bound gap %"
+    );
+    for r in results {
+        if let Some(f) = r.runs.iter().find(|x| x.solver == "fips") {
+            let _ = writeln!(
+                out,
+                "  {:<40} {:>13.4} {:>13.4} {:>9.4} {:>10} {:>12.4}",
+                r.name,
+                r.reference,
+                f.objective,
+                f.gap_residual_pct,
+                f.time_to_target_ms
+                    .map_or("-".to_string(), |t| format!("{t:.1}")),
+                gap_w(r.upper_bound, f.objective),
+            );
+        }
+    }
+}
+
+fn run_family(
+    spec: FamilySpec,
+    bound_iterations: u32,
+    report: &mut Report,
+    out: &mut String,
+) -> anyhow::Result<()> {
+    let mut memory = Memory::new(MemoryConfig::default())?;
+    let mut results = Vec::new();
+    let mut kind = String::new();
+    for (k, case) in spec.cases.iter().enumerate() {
+        let ub = bound::upper_bound(&case.problem, bound_iterations, None).value;
+        let runs = solver_runs(&spec, case, k as u64, &mut memory)?;
+        let reference = reference(&spec, case, &runs, ub, bound_iterations)?;
+        kind = reference.1.clone();
+        results.push(instance_result(&spec, case, &runs, reference, ub));
+    }
+    let summaries = summarise(&results);
     let target = check_target(spec.name, &summaries, &results);
     let mut looseness: Vec<f64> = results
         .iter()
         .map(|r| gap_w(r.reference, r.reference) - gap_w(r.reference, r.upper_bound))
         .collect();
-    let bound_above_reference_pct = BoundLooseness {
-        median_pct: median(&mut looseness),
-        max_pct: looseness.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-    };
     let family = FamilySummary {
-        bound_above_reference: bound_above_reference_pct,
+        bound_above_reference: BoundLooseness {
+            median_pct: median(&mut looseness),
+            max_pct: looseness.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        },
         family: spec.name.to_string(),
         instances: results.len(),
         reference_kind: kind,
@@ -479,28 +537,7 @@ fn run_family(
         target,
     };
     print_family(&family, out);
-    if results.len() <= 8 {
-        let _ = writeln!(
-            out,
-            "  {:<40} {:>13} {:>13} {:>9} {:>10} {:>12}",
-            "instance", "reference W", "fips W", "gapR %", "t->tgt ms", "bound gap %"
-        );
-        for r in &results {
-            if let Some(f) = r.runs.iter().find(|x| x.solver == "fips") {
-                let _ = writeln!(
-                    out,
-                    "  {:<40} {:>13.4} {:>13.4} {:>9.4} {:>10} {:>12.4}",
-                    r.name,
-                    r.reference,
-                    f.objective,
-                    f.gap_residual_pct,
-                    f.time_to_target_ms
-                        .map_or("-".to_string(), |t| format!("{t:.1}")),
-                    gap_w(r.upper_bound, f.objective),
-                );
-            }
-        }
-    }
+    print_instances(&results, out);
     report.families.push(family);
     report.instances.extend(results);
     Ok(())
@@ -1203,6 +1240,7 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
         families: Vec::new(),
         instances: Vec::new(),
         sequences: Vec::new(),
+        wta_copies: Vec::new(),
         notes: Vec::new(),
     };
     let wanted = |name: &str| cfg.only.as_ref().is_none_or(|o| name.contains(o.as_str()));
@@ -1249,6 +1287,11 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
             REFERENCE_BOUND_ITERATIONS
         };
         run_family(spec, bound_iterations, &mut report, &mut out)?;
+        print!("{out}");
+        out.clear();
+    }
+    if wanted("wta-copies") {
+        report.wta_copies = copies::run(cfg, &mut out)?;
         print!("{out}");
         out.clear();
     }
