@@ -169,8 +169,9 @@ fn generate_wta_cmd(args: &GenerateWtaArgs) -> anyhow::Result<()> {
     )
     .to_text();
     match &args.out {
-        Some(path) => std::fs::write(path, text)
-            .with_context(|| format!("writing {}", path.display()))?,
+        Some(path) => {
+            std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?
+        }
         None => std::io::stdout()
             .lock()
             .write_all(text.as_bytes())

@@ -183,7 +183,11 @@ fn seeds(
         }
     }
     seeds.push(g.raw_assignment().to_vec());
-    for a in warm.assignments.iter().take(opts.swarm_size.saturating_sub(2)) {
+    for a in warm
+        .assignments
+        .iter()
+        .take(opts.swarm_size.saturating_sub(2))
+    {
         let mut ev = Evaluator::from_assignment(pb, a);
         repair::repair(&mut ev);
         if opts.local_search {

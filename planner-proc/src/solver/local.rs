@@ -217,11 +217,7 @@ pub(crate) fn max_weight_matching(rows: usize, cols: usize, weights: &[f64]) -> 
             };
         }
     }
-    let (_, chosen) = kuhn_munkres(&Dense {
-        rows,
-        cols: all,
-        w,
-    });
+    let (_, chosen) = kuhn_munkres(&Dense { rows, cols: all, w });
     chosen
         .iter()
         .enumerate()

@@ -12,8 +12,9 @@ use rand_chacha::ChaCha8Rng;
 /// Candidate targets per lifted copy in the matching (besides its origin).
 const COLUMNS_PER_COPY: usize = 8;
 
-/// Reassigns one copy of each of `targets` plus the free copies. Applies the matching if it
-/// lowers `S` by more than `eps`, marking changed targets in `dirty`; returns whether it did.
+/// Reassigns one copy of each of `targets` (a random one of its shooters, by count) plus the
+/// free copies. Applies the matching if it lowers `S` by more than `eps`, marking changed
+/// targets in `dirty`; returns whether it did.
 pub(crate) fn reassign(
     s: &mut Shots<'_>,
     targets: &[usize],
@@ -23,13 +24,7 @@ pub(crate) fn reassign(
 ) -> bool {
     let before = s.value;
     let nw = s.weapons();
-    // Lifted copies: (weapon, origin target).
-    let mut rows: Vec<(usize, Option<usize>)> = Vec::with_capacity(targets.len());
-    for w in 0..nw {
-        for _ in 0..s.free(w) {
-            rows.push((w, None));
-        }
-    }
+    let mut rows = free_rows(s);
     for &t in targets {
         let on: u32 = (0..nw).map(|w| s.count(w, t)).sum();
         if on == 0 {
@@ -46,13 +41,55 @@ pub(crate) fn reassign(
             pick -= c;
         }
     }
+    place_rows(s, &rows, before, dirty, eps)
+}
+
+/// Reassigns every copy of the weapons of `set` by a matching (each target takes at most one
+/// of them), the copies left over greedily. Not a superset of the current placement (two of
+/// the set's copies may share a target now), so it is applied only if `S` falls by more than
+/// `eps`; returns whether it did.
+pub(crate) fn reassign_weapons(
+    s: &mut Shots<'_>,
+    set: &[usize],
+    dirty: &mut [bool],
+    eps: f64,
+) -> bool {
+    let before = s.value;
+    let mut rows = free_rows(s);
+    for &w in set {
+        for t in 0..s.m {
+            while s.count(w, t) > 0 {
+                s.remove(w, t);
+                rows.push((w, Some(t)));
+            }
+        }
+    }
+    place_rows(s, &rows, before, dirty, eps)
+}
+
+/// The free copies, as rows without an origin.
+fn free_rows(s: &Shots<'_>) -> Vec<(usize, Option<usize>)> {
+    (0..s.weapons())
+        .flat_map(|w| std::iter::repeat_n((w, None), s.free(w) as usize))
+        .collect()
+}
+
+/// Matches the lifted `rows` (weapon, origin) onto targets, places what is left greedily, and
+/// keeps the result if `S` fell below `before - eps`; otherwise restores the origins.
+fn place_rows(
+    s: &mut Shots<'_>,
+    rows: &[(usize, Option<usize>)],
+    before: f64,
+    dirty: &mut [bool],
+    eps: f64,
+) -> bool {
     // Columns: the origins and each copy's best targets; every copy may take any of them
     // (far-down targets matter: many copies share the same best ones).
     let m = s.m;
     let mut col_of = vec![usize::MAX; m];
     let mut cols: Vec<usize> = Vec::new();
     let mut ranked: Vec<(f64, usize)> = Vec::with_capacity(m);
-    for &(w, origin) in &rows {
+    for &(w, origin) in rows {
         ranked.clear();
         ranked.extend((0..m).map(|t| (s.gain(w, t), t)).filter(|g| g.0 > 0.0));
         let take = COLUMNS_PER_COPY.min(ranked.len());
@@ -83,11 +120,27 @@ pub(crate) fn reassign(
             placed.push((rows[r].0, cols[c]));
         }
     }
+    // Copies the matching left out (more copies than useful columns) go where they gain most.
+    let mut left: Vec<usize> = rows.iter().map(|r| r.0).collect();
+    left.sort_unstable();
+    left.dedup();
+    for &w in &left {
+        while s.free(w) > 0 {
+            let best = (0..m)
+                .map(|t| (s.gain(w, t), t))
+                .fold((0.0, usize::MAX), |a, b| if b.0 > a.0 { b } else { a });
+            if best.1 == usize::MAX {
+                break;
+            }
+            s.add(w, best.1);
+            placed.push((w, best.1));
+        }
+    }
     if s.value < before - eps {
         for &(_, t) in &placed {
             dirty[t] = true;
         }
-        for &(_, origin) in &rows {
+        for &(_, origin) in rows {
             if let Some(t) = origin {
                 dirty[t] = true;
             }
@@ -97,7 +150,7 @@ pub(crate) fn reassign(
     for &(w, t) in &placed {
         s.remove(w, t);
     }
-    for &(w, origin) in &rows {
+    for &(w, origin) in rows {
         if let Some(t) = origin {
             s.add(w, t);
         }

@@ -30,8 +30,14 @@ const MAX_PAIRS: usize = 10_000;
 const EXTRA_TARGETS: usize = 3;
 /// Kicks without a new best after which the search returns to the best.
 const RESTART_AFTER: u64 = 200;
+/// Share of kicks followed by a weapon step (every copy of a random set of weapons matched).
+const WEAPON_STEP_SHARE: f64 = 0.3;
 /// Share of kicks that end with a multi-weapon reoptimisation.
 const DP_SHARE: f64 = 0.1;
+/// Share of kicks whose assignment step lifts [`MAX_LIFTED`] copies instead of a local few.
+const LARGE_STEP_SHARE: f64 = 0.3;
+/// Most copies a local assignment step lifts (besides the kicked targets).
+const LOCAL_LIFTED: usize = 60;
 /// Most copies one assignment step lifts (the Hungarian method is cubic in them: 250 copies
 /// onto their best targets take about 20 ms).
 const MAX_LIFTED: usize = 250;
@@ -122,6 +128,24 @@ impl Search<'_> {
         improved
     }
 
+    /// Lifts every copy of a random tenth to quarter of the weapons and matches them back.
+    fn weapon_step(&mut self, s: &mut Shots<'_>) -> bool {
+        let nw = s.weapons();
+        let mut all: Vec<usize> = (0..nw).collect();
+        super::local::shuffle(&mut all, &mut self.rng);
+        let most = (MAX_LIFTED / s.mu.iter().copied().max().unwrap_or(1).max(1) as usize).max(1);
+        let k = self
+            .rng
+            .random_range(nw.div_ceil(10)..=nw.div_ceil(4))
+            .min(most);
+        all.truncate(k.max(1));
+        let improved = assign::reassign_weapons(s, &all, &mut self.dirty, self.eps);
+        if improved {
+            moves::descend(s, &mut self.dirty, self.eps);
+        }
+        improved
+    }
+
     /// Local optimum of shifts, swaps, assignment steps (until three in a row fail) and
     /// reoptimisation of a set around every weapon.
     fn polish(&mut self, s: &mut Shots<'_>) {
@@ -147,7 +171,9 @@ impl Search<'_> {
         let mut lifted = Vec::new();
         let seed = self.rng.random_range(0..nw);
         self.grow_set(s, seed, &mut lifted);
-        let keep = self.rng.random_range(1..=lifted.len().min(2 + (self.since_best / 50) as usize));
+        let keep = self
+            .rng
+            .random_range(1..=lifted.len().min(2 + (self.since_best / 50) as usize));
         lifted.truncate(keep.max(1));
         for &w in &lifted {
             for j in 0..s.m {
@@ -170,14 +196,17 @@ impl Search<'_> {
         let touched: Vec<usize> = (0..s.m)
             .filter(|&j| lifted.iter().any(|&w| s.count(w, j) > 0))
             .collect();
-        let full: f64 = std::env::var("WTA_FULL").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0);
-        let cap: usize = std::env::var("WTA_CAP").ok().and_then(|v| v.parse().ok()).unwrap_or(MAX_LIFTED);
-        let size = if self.rng.random_bool(full) {
-            usize::MAX
+        // Mostly a local step around the kick; now and then a large one over the whole field.
+        let size = if self.rng.random_bool(LARGE_STEP_SHARE) {
+            MAX_LIFTED
         } else {
-            self.rng.random_range(touched.len()..=touched.len().max(cap))
+            self.rng
+                .random_range(touched.len()..=touched.len().max(LOCAL_LIFTED))
         };
         self.assign_step(s, size, &touched);
+        if self.rng.random_bool(WEAPON_STEP_SHARE) {
+            self.weapon_step(s);
+        }
         if self.rng.random_bool(DP_SHARE) {
             self.reoptimise(s, &lifted[..1]);
         }

@@ -145,10 +145,18 @@ fn neighbourhoods_never_worsen_and_keep_the_sums_exact() {
         let eps = 1e-12 * pb.total_weight();
         let mut dirty = vec![true; pb.goals()];
         let check = |s: &mut Shots<'_>, before: f64, what: &str| {
-            assert!(s.value <= before + 1e-9, "{what} worsened: {before} -> {}", s.value);
+            assert!(
+                s.value <= before + 1e-9,
+                "{what} worsened: {before} -> {}",
+                s.value
+            );
             let kept = s.value;
             s.recompute();
-            assert!(close(kept, s.value), "{what}: running sum {kept} vs {}", s.value);
+            assert!(
+                close(kept, s.value),
+                "{what}: running sum {kept} vs {}",
+                s.value
+            );
             assert!((0..s.weapons()).all(|w| s.used[w] <= s.mu[w]));
         };
         for _ in 0..5 {
@@ -164,7 +172,10 @@ fn neighbourhoods_never_worsen_and_keep_the_sums_exact() {
             super::assign::reassign(&mut s, &targets, &mut rng, &mut dirty, eps);
             check(&mut s, before, "assignment");
             let before = s.value;
-            let set = [rng.random_range(0..weapons.len()), rng.random_range(0..weapons.len())];
+            let set = [
+                rng.random_range(0..weapons.len()),
+                rng.random_range(0..weapons.len()),
+            ];
             if set[0] != set[1] {
                 reopt.run(&mut s, &set, 2, &mut dirty, eps);
             }
@@ -188,12 +199,20 @@ fn multi_weapon_dp_is_exact_over_all_targets() {
         let weapons = weapons_if_applicable(&pb).or_else(|| Some(Weapons::detect(&pb)));
         let weapons = weapons.expect("weapons");
         let mut s = random_state(&pb, &weapons, &mut rng);
-        let set = if seed % 2 == 0 { vec![0, 2] } else { vec![1, 2, 3] };
+        let set = if seed % 2 == 0 {
+            vec![0, 2]
+        } else {
+            vec![1, 2, 3]
+        };
         let optimum = brute_force(&s, &set);
         let mut dirty = vec![false; pb.goals()];
         // `extra` = all targets: the DP ranges over every placement of the set's copies.
         reopt.run(&mut s, &set, pb.goals(), &mut dirty, 0.0);
-        assert!(close(s.value, optimum), "DP {} vs brute force {optimum}", s.value);
+        assert!(
+            close(s.value, optimum),
+            "DP {} vs brute force {optimum}",
+            s.value
+        );
     }
 }
 
@@ -211,13 +230,19 @@ fn lower_bound_is_below_the_brute_force_optimum() {
             Shots::from_raw(&pb, &weapons, g.raw_assignment())
         };
         let lower = relax::survival_lower_bound(&start, 200, &|| false);
-        assert!(lower <= optimum + 1e-9, "bound {lower} above optimum {optimum}");
+        assert!(
+            lower <= optimum + 1e-9,
+            "bound {lower} above optimum {optimum}"
+        );
         // Not vacuous: within the optimum's order of magnitude.
         assert!(lower > 0.0 || optimum < 1e-6, "bound {lower} useless");
         // And the solve with the copy search is exact here, its bound never above it.
         let sol = solver::solve(&pb, &iteration_budget(seed)).expect("solves");
         let survival = pb.total_weight() - sol.objective;
-        assert!(close(survival, optimum), "search {survival} vs optimum {optimum}");
+        assert!(
+            close(survival, optimum),
+            "search {survival} vs optimum {optimum}"
+        );
         assert!(pb.total_weight() - sol.upper_bound <= optimum + 1e-9);
     }
 }

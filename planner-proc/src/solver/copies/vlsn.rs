@@ -109,13 +109,16 @@ impl Reoptimiser {
             }
             std::mem::swap(&mut self.f, &mut self.nf);
         }
-        let (mut state, best) = self
-            .f
-            .iter()
-            .enumerate()
-            .fold((0, f64::INFINITY), |acc, (k, &v)| {
-                if v < acc.1 { (k, v) } else { acc }
-            });
+        let (mut state, best) =
+            self.f
+                .iter()
+                .enumerate()
+                .fold(
+                    (0, f64::INFINITY),
+                    |acc, (k, &v)| {
+                        if v < acc.1 { (k, v) } else { acc }
+                    },
+                );
         if best >= before - eps {
             return false;
         }
