@@ -105,6 +105,10 @@ pub struct SolveArgs {
     /// a shared machine).
     #[arg(long)]
     pub cpu_time: bool,
+    /// Weapon–target problems with copies (robots of identical rows, the WTA files with
+    /// μ > 1): use the copy search instead of FIPS on the robots.
+    #[arg(long)]
+    pub copies: bool,
     /// Print one JSON object instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -194,6 +198,7 @@ fn solve_cmd(args: &SolveArgs) -> anyhow::Result<()> {
         time_limit: Some(Duration::from_millis(args.time_limit_ms)),
         max_iterations: args.max_iterations,
         cpu_time: args.cpu_time,
+        copies: args.copies,
         ..SolveOptions::default()
     };
     let solution = solver::solve(&problem, &opts)

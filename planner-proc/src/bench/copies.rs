@@ -149,7 +149,8 @@ pub fn run(cfg: &BenchConfig, out: &mut String) -> anyhow::Result<Vec<CopiesInst
         let mut runs: Vec<(String, Duration, Solution, f64)> = Vec::new();
         let mut plan = vec![("copies", long, true), ("fips-robots", long, false)];
         if case.uses == 2 {
-            plan.insert(1, ("copies", short, true));
+            plan.push(("copies", short, true));
+            plan.push(("fips-robots", short, false));
         }
         for (label, limit, copies) in plan {
             let (s, cpu) = solve(pb, &options(limit, 1, copies))?;
@@ -195,7 +196,29 @@ pub fn run(cfg: &BenchConfig, out: &mut String) -> anyhow::Result<Vec<CopiesInst
         });
     }
     print_table(&results, out);
+    print_targets(&results, out);
     Ok(results)
+}
+
+/// The targets on the public files, per solver: within 0.5 % of the best known at the
+/// 10 s limit, and μ = 2 within 0.1 % at 3 s.
+fn print_targets(results: &[CopiesInstance], out: &mut String) {
+    for solver in ["copies", "fips-robots"] {
+        let public = || results.iter().filter(|r| !r.name.starts_with("gen"));
+        let runs = |limit: f64| {
+            public()
+                .flat_map(|r| r.runs.iter().map(move |x| (r.uses, x)))
+                .filter(move |(_, x)| x.solver == solver && (x.limit_ms - limit).abs() < 1.0)
+        };
+        let long = runs(10_000.0).all(|(_, x)| x.gap_pct <= 0.5);
+        let short = runs(3000.0).all(|(u, x)| u != 2 || x.gap_pct <= 0.1);
+        let _ = writeln!(
+            out,
+            "  target ({solver}, public files): within 0.5 % at 10 s -> {}; μ = 2 within 0.1 % at 3 s -> {}",
+            if long { "MET" } else { "NOT MET" },
+            if short { "MET" } else { "NOT MET" },
+        );
+    }
 }
 
 fn summarise(

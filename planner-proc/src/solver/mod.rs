@@ -65,7 +65,8 @@ pub struct SolveOptions {
     /// (for benchmarks on a shared machine, where wall time depends on the other load).
     pub cpu_time: bool,
     /// Use the copy search ([`copies`]) where it applies: weapon–target problems with robots
-    /// of identical rows. Off: FIPS on the robots (for comparison).
+    /// of identical rows. Off (default): FIPS on the robots, which the benchmark shows as good
+    /// or better on most of those instances (see the README).
     pub copies: bool,
 }
 
@@ -82,7 +83,7 @@ impl Default for SolveOptions {
             bound_iterations: 100,
             trace: false,
             cpu_time: false,
-            copies: true,
+            copies: false,
         }
     }
 }

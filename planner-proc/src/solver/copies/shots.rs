@@ -181,9 +181,9 @@ impl<'a> Shots<'a> {
         }
         let v = self.pb.weights();
         self.value = 0.0;
-        for j in 0..self.m {
-            self.surv[j] = self.logs[j].exp();
-            self.value += v[j] * self.surv[j];
+        for ((surv, log), value) in self.surv.iter_mut().zip(&self.logs).zip(v) {
+            *surv = log.exp();
+            self.value += value * *surv;
         }
     }
 

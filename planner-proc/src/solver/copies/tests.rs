@@ -252,6 +252,7 @@ fn iteration_budget(seed: u64) -> SolveOptions {
         seed,
         time_limit: None,
         max_iterations: 40,
+        copies: true,
         ..SolveOptions::default()
     }
 }

@@ -124,10 +124,10 @@ impl Reoptimiser {
         }
         self.improved += 1;
         for &w in set {
-            for j in 0..s.m {
+            for (j, d) in dirty.iter_mut().enumerate().take(s.m) {
                 while s.count(w, j) > 0 {
                     s.remove(w, j);
-                    dirty[j] = true;
+                    *d = true;
                 }
             }
         }
