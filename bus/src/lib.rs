@@ -39,6 +39,7 @@ mod termination;
 #[cfg(test)]
 mod testing;
 pub mod topics;
+pub mod user_files;
 pub mod validate;
 pub mod waiter;
 mod wire_enum;

@@ -240,7 +240,9 @@ pub struct FaultPlan {
 impl FaultPlan {
     /// The middle 80 % of a run of `ticks`: where `--chaos` kills by default.
     pub fn chaos_window(ticks: u32) -> std::ops::Range<u32> {
-        ticks / 10..(ticks * 9 / 10).max(ticks / 10 + 1)
+        // In u64: `ticks * 9` overflows u32 past 477 million ticks.
+        let nine_tenths = (u64::from(ticks) * 9 / 10) as u32;
+        ticks / 10..nine_tenths.max(ticks / 10 + 1)
     }
 
     /// The plan with `--chaos FRACTION` added: `round(fraction × robots)` distinct robots, each
@@ -295,6 +297,104 @@ impl FaultPlan {
             }
         }
         Ok(())
+    }
+}
+
+/// What a run is, for the checks that a fault can fire in it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunShape {
+    /// Ticks of the run: a fault at this tick or later would never be sent.
+    pub ticks: u32,
+    /// Robots of the run.
+    pub robots: u32,
+    /// Whether a planner process runs (not with `--planner nearest`).
+    pub has_planner: bool,
+}
+
+impl FaultPlan {
+    /// [`FaultPlan::check`], and that every fault, resume and corruption can fire in `run`
+    /// and do what it says: its tick lies inside the run, the orchestrator only dies by
+    /// SIGKILL (it kills itself so, whatever the signal), a resume follows a STOP of its
+    /// target, a robot is not signalled after it was killed (robots are not restarted), and
+    /// a corrupt problem has a planner to receive it. The error names the option.
+    pub fn check_run(&self, run: RunShape) -> Result<(), String> {
+        self.check(run.robots, run.has_planner)
+            .map_err(|e| format!("--kill/--resume: {e}"))?;
+        let past = |what: &str, given: String, tick: u32| {
+            format!(
+                "{what} {given}: tick {tick} is past the run, which has ticks 0..{} \
+                 (the fault would never fire)",
+                run.ticks
+            )
+        };
+        for (k, f) in self.faults.iter().enumerate() {
+            let given = format!("{}@{}:{}", f.target, f.tick, f.signal);
+            if f.tick >= run.ticks {
+                return Err(past("--kill", given, f.tick));
+            }
+            if f.target == Role::Orchestrator && f.signal != FaultSignal::Kill {
+                return Err(format!(
+                    "--kill {given}: the orchestrator takes only KILL (it kills itself with \
+                     SIGKILL whatever the signal)"
+                ));
+            }
+            // Faults are sent by tick, those of one tick in the given order.
+            let ended_before = self.faults.iter().enumerate().find(|&(l, g)| {
+                matches!(g.target, Role::Robot(_))
+                    && g.target == f.target
+                    && g.signal != FaultSignal::Stop
+                    && (g.tick, l) < (f.tick, k)
+            });
+            if let Some((_, g)) = ended_before {
+                return Err(format!(
+                    "--kill {given}: {} has ended at tick {} by {} (robots are not \
+                     restarted, so the signal would never be sent)",
+                    f.target, g.tick, g.signal
+                ));
+            }
+        }
+        for r in &self.resumes {
+            let given = format!("{}@{}", r.target, r.tick);
+            if r.tick >= run.ticks {
+                return Err(past("--resume", given, r.tick));
+            }
+            let stopped = self
+                .faults
+                .iter()
+                .any(|f| f.target == r.target && f.signal == FaultSignal::Stop && f.tick <= r.tick);
+            if !stopped {
+                return Err(format!(
+                    "--resume {given}: {} is not stopped by then (no --kill {}@TICK:STOP with \
+                     TICK <= {}); SIGCONT to a running process does nothing",
+                    r.target, r.target, r.tick
+                ));
+            }
+        }
+        for c in &self.corruptions {
+            let given = format!("{}@{}", c.kind.name(), c.tick);
+            if c.tick >= run.ticks {
+                return Err(past("--corrupt", given, c.tick));
+            }
+            if c.kind == Corruption::Problem && !run.has_planner {
+                return Err(format!(
+                    "--corrupt {given}: only the planner reads problems, and the run has none \
+                     (--planner nearest)"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Corruption {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Corruption::Problem => "problem",
+            Corruption::Assignment => "assignment",
+            Corruption::StaleAssignment => "stale-assignment",
+            Corruption::Report => "report",
+        }
     }
 }
 
@@ -423,6 +523,110 @@ mod tests {
             ..r
         };
         assert_eq!(never.decide(false, 0), None);
+    }
+
+    fn plan(kills: &[&str], resumes: &[&str], corruptions: &[&str]) -> FaultPlan {
+        FaultPlan {
+            faults: kills.iter().map(|k| k.parse().unwrap()).collect(),
+            resumes: resumes.iter().map(|r| r.parse().unwrap()).collect(),
+            corruptions: corruptions.iter().map(|c| c.parse().unwrap()).collect(),
+        }
+    }
+
+    #[test]
+    fn faults_that_could_never_fire_are_refused() {
+        let run = RunShape {
+            ticks: 50,
+            robots: 4,
+            has_planner: true,
+        };
+        let refused = |p: FaultPlan, needle: &str| {
+            let e = p.check_run(run).unwrap_err();
+            assert!(e.contains(needle), "{e} lacks {needle:?}");
+        };
+        refused(
+            plan(&["robot:1@5000"], &[], &[]),
+            "--kill robot:1@5000:KILL: tick 5000 is past the run, which has ticks 0..50",
+        );
+        refused(plan(&["robot:1@50"], &[], &[]), "past the run");
+        refused(
+            plan(&["robot:1@3:STOP"], &["robot:1@60"], &[]),
+            "--resume robot:1@60",
+        );
+        refused(plan(&[], &[], &["report@50"]), "--corrupt report@50");
+        refused(plan(&["orchestrator@3:TERM"], &[], &[]), "only KILL");
+        refused(plan(&[], &["analyzer@9"], &[]), "analyzer is not stopped");
+        refused(
+            plan(&["robot:2@9:STOP"], &["robot:2@8"], &[]),
+            "not stopped by then",
+        );
+        refused(
+            plan(&["robot:2@4", "robot:2@9:STOP"], &[], &[]),
+            "robot:2 has ended at tick 4 by KILL",
+        );
+        refused(
+            plan(&["robot:2@4:TERM", "robot:2@4"], &[], &[]),
+            "ended at tick 4 by TERM",
+        );
+        refused(plan(&["robot:9@4"], &[], &[]), "robot:9 does not exist");
+        let no_planner = RunShape {
+            has_planner: false,
+            ..run
+        };
+        let e = plan(&[], &[], &["problem@3"])
+            .check_run(no_planner)
+            .unwrap_err();
+        assert!(e.contains("only the planner reads problems"), "{e}");
+        // What can fire passes: a stop and its resume, a restartable process killed twice.
+        let ok = plan(
+            &[
+                "robot:1@3:STOP",
+                "robot:1@10",
+                "analyzer@5",
+                "analyzer@20:TERM",
+                "orchestrator@49",
+            ],
+            &["robot:1@3"],
+            &["problem@0", "report@49"],
+        );
+        assert_eq!(ok.check_run(run), Ok(()));
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: 256,
+            rng_algorithm: proptest::test_runner::RngAlgorithm::ChaCha,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0xfa17),
+            failure_persistence: None,
+            ..proptest::prelude::ProptestConfig::default()
+        })]
+
+        /// Any option text parses or is refused naming what was given; any parsed plan is
+        /// checked against any run without a panic, and a plan that passes fires only inside it.
+        #[test]
+        fn any_fault_option_is_parsed_and_checked(
+            kills in proptest::collection::vec("(robot:[0-9]{1,3}|analyzer|planner|orchestrator|x)@[0-9]{1,11}(:(KILL|TERM|STOP|HUP))?", 0..4),
+            resumes in proptest::collection::vec("(robot:[0-9]{1,3}|analyzer|planner)@[0-9]{1,11}", 0..2),
+            corrupt in proptest::collection::vec("(problem|report|assignment|frame)@[0-9]{1,11}", 0..2),
+            ticks in 1u32..5000,
+            robots in 0u32..300,
+            has_planner in proptest::prelude::any::<bool>(),
+        ) {
+            let faults: Vec<Fault> = kills.iter().filter_map(|k| k.parse().ok()).collect();
+            let resumes: Vec<Resume> = resumes.iter().filter_map(|r| r.parse().ok()).collect();
+            let corruptions: Vec<Corrupt> = corrupt.iter().filter_map(|c| c.parse().ok()).collect();
+            for k in &kills {
+                if let Err(e) = k.parse::<Fault>() {
+                    proptest::prop_assert_eq!(&e.given, k);
+                }
+            }
+            let plan = FaultPlan { faults, resumes, corruptions };
+            if plan.check_run(RunShape { ticks, robots, has_planner }).is_ok() {
+                proptest::prop_assert!(plan.faults.iter().all(|f| f.tick < ticks));
+                proptest::prop_assert!(plan.resumes.iter().all(|r| r.tick < ticks));
+                proptest::prop_assert!(plan.corruptions.iter().all(|c| c.tick < ticks));
+            }
+        }
     }
 
     #[test]

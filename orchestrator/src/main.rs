@@ -1,7 +1,8 @@
 //! `orchestrator`: runs swarms. `orchestrator run` is the paper's experiment on the embedded
 //! default scenario; the hidden `robot` subcommand is what every robot process runs.
 
-use std::path::PathBuf;
+use std::fmt::Display;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -9,8 +10,49 @@ use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 use orchestrator::bench::compare::{CompareConfig, Contender};
 use orchestrator::config::{ClockMode, PlannerChoice, RunConfig};
-use orchestrator::faults::{Corrupt, Fault, FaultPlan, Restart, RestartPolicy, Resume};
-use orchestrator::scenario::Scenario;
+use orchestrator::faults::{Corrupt, Fault, FaultPlan, Restart, RestartPolicy, Resume, RunShape};
+use orchestrator::scenario::{MAX_TICKS, Scenario};
+
+/// Input refused before anything is spawned or written: exit status 2, as for clap's own
+/// usage errors.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct BadInput(String);
+
+fn bad(reason: impl Display) -> anyhow::Error {
+    BadInput(reason.to_string()).into()
+}
+
+/// Upper bounds of the command-line values, chosen so that every `Duration` and `Instant`
+/// built from them fits (`Instant + Duration` panics on overflow) and no count overflows.
+mod limits {
+    /// `--tick-timeout-ms`: an hour.
+    pub const TICK_TIMEOUT_MS: u64 = 3_600_000;
+    /// `--startup-timeout-s`: an hour.
+    pub const STARTUP_TIMEOUT_S: u64 = 3600;
+    /// `--planner-iterations`.
+    pub const PLANNER_ITERATIONS: u64 = 1_000_000;
+    /// `--max-restarts`.
+    pub const MAX_RESTARTS: u32 = 1000;
+    /// `--restart-backoff-ms`: a minute (doubled up to 2^16 times: under 50 days).
+    pub const RESTART_BACKOFF_MS: u64 = 60_000;
+    /// `--seeds`.
+    pub const SEEDS: u32 = 1000;
+    /// `--per-kind`.
+    pub const PER_KIND: u32 = 100;
+}
+
+/// A fraction in [0, 1] (`--chaos`).
+fn fraction(text: &str) -> Result<f64, String> {
+    let v: f64 = text
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number"))?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not a fraction in [0, 1]"))
+    }
+}
 
 #[derive(Parser)]
 #[command(
@@ -57,7 +99,7 @@ struct ScenarioArgs {
     #[arg(long)]
     robots: Option<u32>,
     /// Number of ticks (overrides the scenario).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_TICKS)))]
     ticks: Option<u32>,
     /// Seed (overrides the scenario).
     #[arg(long)]
@@ -67,11 +109,15 @@ struct ScenarioArgs {
 impl ScenarioArgs {
     fn load(&self) -> anyhow::Result<Scenario> {
         let scenario = match &self.scenario {
-            Some(path) => Scenario::from_path(path)?,
+            Some(path) => Scenario::from_path(path).map_err(bad)?,
             None => Scenario::paper()?,
         };
-        let scenario = scenario.with_overrides(self.robots, self.ticks, self.seed)?;
-        scenario.validate_capacity(&orchestrator::config::bus_capacity())?;
+        let scenario = scenario
+            .with_overrides(self.robots, self.ticks, self.seed)
+            .map_err(bad)?;
+        scenario
+            .validate_capacity(&orchestrator::config::bus_capacity())
+            .map_err(bad)?;
         Ok(scenario)
     }
 }
@@ -80,37 +126,39 @@ impl ScenarioArgs {
 #[derive(clap::Args)]
 struct ProcessArgs {
     /// Lockstep: a process that has not answered a tick within this bound is counted as missed.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000,
+          value_parser = clap::value_parser!(u64).range(1..=limits::TICK_TIMEOUT_MS))]
     tick_timeout_ms: u64,
     /// How long the processes may take to start and connect.
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 60,
+          value_parser = clap::value_parser!(u64).range(1..=limits::STARTUP_TIMEOUT_S))]
     startup_timeout_s: u64,
     /// PSO iterations per planning epoch (the planner stops on iterations, not on time, so
     /// that a run is deterministic).
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = 12,
+          value_parser = clap::value_parser!(u64).range(1..=limits::PLANNER_ITERATIONS))]
     planner_iterations: u64,
     /// When a dead Analyzer or planner is started again.
     #[arg(long, value_enum, default_value = "on-failure")]
     restart: RestartPolicy,
     /// Restarts allowed per process over a run.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3,
+          value_parser = clap::value_parser!(u32).range(0..=i64::from(limits::MAX_RESTARTS)))]
     max_restarts: u32,
     /// Wait before the first restart, milliseconds; doubled for each further one.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20,
+          value_parser = clap::value_parser!(u64).range(0..=limits::RESTART_BACKOFF_MS))]
     restart_backoff_ms: u64,
 }
 
 impl ProcessArgs {
     fn config(&self, scenario: Scenario, out_dir: PathBuf) -> anyhow::Result<RunConfig> {
-        if self.tick_timeout_ms == 0 {
-            bail!("--tick-timeout-ms must be at least 1");
-        }
         Ok(RunConfig {
             scenario,
             out_dir,
             clock: ClockMode::Lockstep,
             planner: PlannerChoice::Fips,
-            planner_iterations: self.planner_iterations.max(1),
+            planner_iterations: self.planner_iterations,
             faults: FaultPlan::default(),
             restart: Restart {
                 policy: self.restart,
@@ -157,7 +205,7 @@ struct RunArgs {
     #[arg(long, value_name = "FROM..TO")]
     chaos_window: Option<String>,
     /// SIGKILL this fraction of the robots at seeded random ticks.
-    #[arg(long, value_name = "FRACTION")]
+    #[arg(long, value_name = "FRACTION", value_parser = fraction)]
     chaos: Option<f64>,
     /// Never draw a progress bar.
     #[arg(long)]
@@ -169,7 +217,8 @@ struct CompareArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
     /// Seeds per policy: the scenario's seed and the ones after it.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5,
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(limits::SEEDS)))]
     seeds: u32,
     /// Output directory [default: runs/<scenario name>-compare].
     #[arg(long)]
@@ -185,7 +234,7 @@ struct BenchFaultsArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
     /// Seeds: the scenario's seed and the ones after it [default: 3, 1 with --quick].
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(limits::SEEDS)))]
     seeds: Option<u32>,
     /// Output directory [default: runs/<scenario name>-bench-faults, with --quick
     /// runs/<scenario name>-bench-faults-quick].
@@ -195,10 +244,10 @@ struct BenchFaultsArgs {
     #[arg(long)]
     json: Option<PathBuf>,
     /// Fraction of the robots the chaos runs SIGKILL.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, value_parser = fraction)]
     chaos: f64,
     /// Faults of each kind per fault run [default: 3, 2 with --quick].
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(limits::PER_KIND)))]
     per_kind: Option<u32>,
     /// A short check: 20 robots, 600 ticks, 1 seed (unless given).
     #[arg(long)]
@@ -212,8 +261,21 @@ fn child_exit(ending: anyhow::Result<bus::Ending>) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::from(ending?.exit_code()))
 }
 
-fn main() -> anyhow::Result<ExitCode> {
-    let cli = Cli::parse();
+fn main() -> ExitCode {
+    match dispatch(Cli::parse()) {
+        Ok(code) => code,
+        Err(e) if e.chain().any(|c| c.is::<BadInput>()) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run(args) => {
             bus::logging::init("info");
@@ -225,6 +287,9 @@ fn main() -> anyhow::Result<ExitCode> {
         }
         Command::BenchBus(args) => {
             bus::logging::init("warn");
+            if let Some(json) = &args.json {
+                prepare_file(json, "--json")?;
+            }
             orchestrator::bench::bus::run(&args).context("bench-bus failed")?;
             Ok(ExitCode::SUCCESS)
         }
@@ -265,22 +330,28 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         resumes: args.resumes,
         corruptions: args.corruptions,
     };
-    if let Some(fraction) = args.chaos {
-        if !(0.0..=1.0).contains(&fraction) {
-            bail!("--chaos must be a fraction in [0, 1], got {fraction}");
+    match (args.chaos, &args.chaos_window) {
+        (Some(fraction), window) => {
+            let window = match window {
+                Some(w) => parse_window(w, scenario.ticks())?,
+                None => FaultPlan::chaos_window(scenario.ticks()),
+            };
+            faults = faults.with_chaos(fraction, scenario.fleet().count, window, scenario.seed());
         }
-        let window = match &args.chaos_window {
-            Some(w) => parse_window(w, scenario.ticks())?,
-            None => FaultPlan::chaos_window(scenario.ticks()),
-        };
-        faults = faults.with_chaos(fraction, scenario.fleet().count, window, scenario.seed());
+        (None, Some(w)) => {
+            return Err(bad(format!(
+                "--chaos-window {w}: without --chaos nothing is killed in it"
+            )));
+        }
+        (None, None) => {}
     }
     faults
-        .check(
-            scenario.fleet().count,
-            args.planner != PlannerChoice::Nearest,
-        )
-        .map_err(|e| anyhow::anyhow!("--kill/--resume: {e}"))?;
+        .check_run(RunShape {
+            ticks: scenario.ticks(),
+            robots: scenario.fleet().count,
+            has_planner: args.planner != PlannerChoice::Nearest,
+        })
+        .map_err(bad)?;
     let config = RunConfig {
         clock: args.clock,
         planner: args.planner,
@@ -288,6 +359,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         faults,
         ..args.process.config(scenario, out_dir.clone())?
     };
+    prepare_dir(&out_dir, "--out")?;
     let report = orchestrator::run::run(&config).context("swarm run failed")?;
     println!(
         "{} — {} robots, {} ticks ({} clock, {} policy) in {:.2} s: {:.0} ticks/s, tick p50 {:.3} ms p99 {:.3} ms",
@@ -344,12 +416,10 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
 
 fn compare(args: CompareArgs) -> anyhow::Result<()> {
     let scenario = args.scenario.load()?;
-    if args.seeds == 0 {
-        bail!("--seeds must be at least 1");
-    }
     let out_dir = args
         .out
         .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-compare", scenario.name())));
+    prepare_dir(&out_dir, "--out")?;
     let config = CompareConfig {
         base: args.process.config(scenario.clone(), out_dir.clone())?,
         scenario,
@@ -385,20 +455,23 @@ fn bench_faults(args: BenchFaultsArgs) -> anyhow::Result<()> {
             .ticks
             .is_none()
             .then(|| scenario.ticks().min(600));
-        scenario = scenario.with_overrides(robots, ticks, None)?;
+        scenario = scenario.with_overrides(robots, ticks, None).map_err(bad)?;
     }
     let out_dir = args.out.unwrap_or_else(|| {
         let quick = if args.quick { "-quick" } else { "" };
         PathBuf::from("runs").join(format!("{}-bench-faults{quick}", scenario.name()))
     });
+    let json = args
+        .json
+        .unwrap_or_else(|| out_dir.join("bench-faults.json"));
+    prepare_file(&json, "--json")?;
+    prepare_dir(&out_dir, "--out")?;
     let config = orchestrator::bench::faults::BenchFaultsConfig {
         base: args.process.config(scenario.clone(), out_dir.clone())?,
         seeds: args.seeds.unwrap_or(if args.quick { 1 } else { 3 }),
         per_kind: args.per_kind.unwrap_or(if args.quick { 2 } else { 3 }),
         chaos: args.chaos,
-        json: args
-            .json
-            .unwrap_or_else(|| out_dir.join("bench-faults.json")),
+        json,
         out_dir: out_dir.clone(),
         scenario,
     };
@@ -422,15 +495,31 @@ fn bench_faults(args: BenchFaultsArgs) -> anyhow::Result<()> {
 fn parse_window(text: &str, ticks: u32) -> anyhow::Result<std::ops::Range<u32>> {
     let (from, to) = text
         .split_once("..")
-        .ok_or_else(|| anyhow::anyhow!("--chaos-window `{text}`: expected FROM..TO"))?;
-    let from: u32 = from
-        .parse()
-        .with_context(|| format!("--chaos-window `{text}`: FROM"))?;
-    let to: u32 = to
-        .parse()
-        .with_context(|| format!("--chaos-window `{text}`: TO"))?;
+        .ok_or_else(|| bad(format!("--chaos-window `{text}`: expected FROM..TO")))?;
+    let tick = |part: &str, name: &str| {
+        part.parse::<u32>().map_err(|e| {
+            bad(format!(
+                "--chaos-window `{text}`: {name} `{part}`: {e} (a tick in 0..={ticks})"
+            ))
+        })
+    };
+    let (from, to) = (tick(from, "FROM")?, tick(to, "TO")?);
     if from >= to || to > ticks {
-        bail!("--chaos-window `{text}`: needs FROM < TO <= {ticks} (the run's ticks)");
+        return Err(bad(format!(
+            "--chaos-window `{text}`: needs FROM < TO <= {ticks} (the run's ticks)"
+        )));
     }
     Ok(from..to)
+}
+
+/// Creates the output directory `dir` (given as `option`, or its default) and checks that
+/// files can be made in it, before anything runs: results are never lost at the end of a run.
+fn prepare_dir(dir: &Path, option: &str) -> anyhow::Result<()> {
+    bus::user_files::prepare_dir(dir).map_err(|e| bad(format!("{option} {}: {e}", dir.display())))
+}
+
+/// Checks that the output file `file` (given as `option`, or its default) can be written.
+fn prepare_file(file: &Path, option: &str) -> anyhow::Result<()> {
+    bus::user_files::prepare_file(file)
+        .map_err(|e| bad(format!("{option} {}: {e}", file.display())))
 }

@@ -24,6 +24,60 @@ use toml::de::{DeTable, DeValue};
 /// ticks).
 pub const PAPER_TOML: &str = include_str!("../../scenarios/paper.toml");
 
+/// The largest scenario file read, bytes: the shipped ones are a few KiB; a bigger file is
+/// refused by name before it is read (also `/dev/zero`, FIFOs and directories, which are no
+/// regular files).
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+
+/// The most ticks a run can have. A run keeps a timeline row and a tick time per tick; a
+/// million ticks (over 40 minutes at the default run's speed) keep that under 100 MiB.
+pub const MAX_TICKS: u32 = 1_000_000;
+
+/// Seconds per tick, `[min, max]`: from a millisecond (the realtime clock cannot pace finer)
+/// to an hour (so that `ticks × dt` stays a [`std::time::Duration`] an `Instant` can carry).
+pub const DT_RANGE: (f64, f64) = (0.001, 3600.0);
+
+/// The longest arena side, metres. Positions travel as `f32`: at 10 km its resolution is still
+/// 1 mm.
+pub const MAX_ARENA_SIDE: f64 = 10_000.0;
+
+/// Edge of the navigation grid's cells, metres: the robots' and the Analyzer's default (a unit
+/// test keeps the three equal).
+pub const GRID_CELL_M: f64 = 1.0;
+
+/// The most cells one navigation grid may have (e.g. a 1024 m × 1024 m arena). Every robot
+/// and the Analyzer rasterise the arena; a robot's navigation costs about 17 bytes per cell
+/// (occupancy, components, one distance field), so one grid stays under 20 MiB.
+pub const MAX_GRID_CELLS: u64 = 1 << 20;
+
+/// The most grid cells of the whole swarm, robots × cells per grid: about 4.5 GiB of grids at
+/// 17 bytes per cell, within the machine beside the robots' own 10 MiB each.
+pub const MAX_SWARM_CELLS: u64 = 1 << 28;
+
+/// Upper bound of lengths other than the arena's sides (sensor and suppression ranges), metres.
+pub const MAX_RANGE: f64 = 100_000.0;
+
+/// Upper bound of a robot's speed, m/s.
+pub const MAX_SPEED: f64 = 1000.0;
+
+/// Upper bound of battery capacities and drains, energy units (`f32` on the bus carries them
+/// to 7 digits).
+pub const MAX_ENERGY: f64 = 1e6;
+
+/// Upper bound of a robot type's `share` (a weight; the sum over the types stays exact).
+pub const MAX_SHARE: f64 = 1e6;
+
+/// Upper bound of a fire type's `crews` (far beyond any swarm; the sum over the goals of a
+/// problem stays within `u32`).
+pub const MAX_CREWS: u32 = 1_000_000;
+
+/// Upper bound of the planning budget `C_des` (an `f32` on the bus).
+pub const MAX_BUDGET: f64 = 1e9;
+
+/// The most fires the Poisson arrivals may bring over a run on average (Σ arrival_rate ×
+/// ticks): every fire stays in the world's and the report's threat lists.
+pub const MAX_EXPECTED_ARRIVALS: f64 = 100_000.0;
+
 /// Where in a file something is (1-based).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Location {
@@ -67,6 +121,22 @@ pub enum ScenarioError {
         /// What is wrong.
         reason: String,
     },
+}
+
+/// A number as an error shows it: plain in the usual range, in scientific notation beyond it
+/// (so `1e300` is not written out in 301 digits).
+#[derive(Debug, Clone, Copy)]
+struct Num(f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let v = self.0;
+        if v == 0.0 || !v.is_finite() || (1e-4..1e9).contains(&v.abs()) {
+            write!(f, "{v}")
+        } else {
+            write!(f, "{v:e}")
+        }
+    }
 }
 
 fn at(location: &Option<Location>) -> String {
@@ -301,9 +371,14 @@ impl Scenario {
     /// Reads and validates a scenario file.
     pub fn from_path(path: &Path) -> Result<Self, ScenarioError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Read {
-            origin: origin.clone(),
-            reason: e.to_string(),
+        let text = bus::user_files::read_text(path, MAX_SCENARIO_BYTES).map_err(|e| {
+            ScenarioError::Read {
+                origin: origin.clone(),
+                reason: match e {
+                    bus::user_files::InputError::Io(io) => io.to_string(),
+                    other => other.to_string(),
+                },
+            }
         })?;
         Self::from_toml(&text, &origin)
     }
@@ -339,7 +414,7 @@ impl Scenario {
             overrides.robots = true;
         }
         if let Some(t) = ticks {
-            raw.ticks = t;
+            raw.ticks = u64::from(t);
             overrides.ticks = true;
         }
         if let Some(s) = seed {
@@ -515,7 +590,8 @@ impl TryFrom<Vec<Real>> for Span2 {
 struct RawScenario {
     name: String,
     seed: u64,
-    ticks: u32,
+    // Wider than the run's u32, so that a too large value is refused with its range.
+    ticks: u64,
     dt: Real,
     arena: RawArena,
     #[serde(default)]
@@ -861,6 +937,29 @@ fn valid_name(s: &str) -> bool {
         && s != ".."
 }
 
+/// Cells of the navigation grid over `arena` (at least one per axis).
+fn grid_cells(arena: Arena) -> u64 {
+    let along = |side: f64| (side / GRID_CELL_M).ceil().clamp(1.0, u32::MAX as f64) as u64;
+    along(arena.width).saturating_mul(along(arena.height))
+}
+
+/// A value that must stay nonzero on the bus: a positive `f64` below `f32::MIN_POSITIVE` would
+/// arrive as 0 (or a subnormal) at every process.
+fn carried(v: f64, path: &FieldPath) -> Result<(), Invalid> {
+    ensure(
+        v == 0.0 || v.abs() >= f64::from(f32::MIN_POSITIVE),
+        path,
+        || {
+            format!(
+                "{} is too small to carry as f32 on the bus (nonzero values need a magnitude \
+                 of at least {:e})",
+                Num(v),
+                f32::MIN_POSITIVE
+            )
+        },
+    )
+}
+
 fn check(raw: &RawScenario, overrides: Overrides) -> Result<Checked, Invalid> {
     let root = FieldPath::root();
     ensure(valid_name(&raw.name), &root.key("name"), || {
@@ -869,23 +968,53 @@ fn check(raw: &RawScenario, overrides: Overrides) -> Result<Checked, Invalid> {
             raw.name
         )
     })?;
-    ensure(raw.ticks >= 1, &root.key("ticks"), || {
-        "must be at least 1".to_owned()
-    })?;
-    ensure(raw.dt.0 > 0.0, &root.key("dt"), || {
-        format!("seconds per tick must be positive, got {}", raw.dt.0)
-    })?;
+    ensure(
+        (1..=u64::from(MAX_TICKS)).contains(&raw.ticks),
+        &root.key("ticks"),
+        || {
+            format!(
+                "must be at least 1 and at most {MAX_TICKS}, got {}",
+                raw.ticks
+            )
+        },
+    )?;
+    let (dt_min, dt_max) = DT_RANGE;
+    ensure(
+        (dt_min..=dt_max).contains(&raw.dt.0),
+        &root.key("dt"),
+        || {
+            format!(
+                "seconds per tick must be positive, in [{dt_min}, {dt_max}], got {}",
+                Num(raw.dt.0)
+            )
+        },
+    )?;
 
     let arena_path = root.key("arena");
     for (field, v) in [("width", raw.arena.width.0), ("height", raw.arena.height.0)] {
-        ensure(v > 0.0, &arena_path.key(field), || {
-            format!("must be positive, got {v}")
-        })?;
+        ensure(
+            (1.0..=MAX_ARENA_SIDE).contains(&v),
+            &arena_path.key(field),
+            || {
+                format!(
+                    "must be positive, in [1, {MAX_ARENA_SIDE}] metres, got {}",
+                    Num(v)
+                )
+            },
+        )?;
     }
     let arena = Arena {
         width: raw.arena.width.0,
         height: raw.arena.height.0,
     };
+    let cells = grid_cells(arena);
+    ensure(cells <= MAX_GRID_CELLS, &arena_path, || {
+        format!(
+            "{} m × {} m is {cells} navigation cells of {GRID_CELL_M} m; at most {MAX_GRID_CELLS} \
+             (the grid budget of every robot and of the Analyzer)",
+            arena.width, arena.height
+        )
+    })?;
     let obstacles = check_obstacles(raw, arena)?;
     // Suppression first: fire intensities are checked against its threshold.
     let suppression = check_suppression(raw)?;
@@ -894,11 +1023,13 @@ fn check(raw: &RawScenario, overrides: Overrides) -> Result<Checked, Invalid> {
     let fleet = check_fleet(raw, arena, &names, overrides)?;
     let fires = check_fires(raw, arena, &names, suppression)?;
     check_planning(raw)?;
+    check_totals(raw, cells, &fire_types, &fleet)?;
 
     Ok(Checked {
         name: raw.name.clone(),
         seed: raw.seed,
-        ticks: raw.ticks,
+        // In range: checked above.
+        ticks: u32::try_from(raw.ticks).unwrap_or(MAX_TICKS),
         dt: raw.dt.0,
         arena,
         obstacles,
@@ -1012,16 +1143,57 @@ fn check_fires(
 fn check_planning(raw: &RawScenario) -> Result<(), Invalid> {
     let pp = FieldPath::root().key("planning");
     ensure(
-        raw.planning.epoch_ticks >= 1,
+        (1..=MAX_TICKS).contains(&raw.planning.epoch_ticks),
         &pp.key("epoch_ticks"),
-        || "must be at least 1".to_owned(),
+        || {
+            format!(
+                "must be at least 1 and at most {MAX_TICKS}, got {}",
+                raw.planning.epoch_ticks
+            )
+        },
     )?;
     if let Some(b) = raw.planning.budget {
-        ensure(b.0 > 0.0, &pp.key("budget"), || {
-            format!("must be positive, got {}", b.0)
+        ensure(b.0 > 0.0 && b.0 <= MAX_BUDGET, &pp.key("budget"), || {
+            format!("must be positive, in (0, {MAX_BUDGET}], got {}", Num(b.0))
         })?;
+        carried(b.0, &pp.key("budget"))?;
     }
     Ok(())
+}
+
+/// What the parts add up to: the fires the arrivals bring over the run, and the navigation
+/// grids of the whole swarm.
+fn check_totals(
+    raw: &RawScenario,
+    cells: u64,
+    fire_types: &[FireType],
+    fleet: &Fleet,
+) -> Result<(), Invalid> {
+    let root = FieldPath::root();
+    let expected: f64 = fire_types.iter().map(|f| f.arrival_rate).sum::<f64>() * raw.ticks as f64;
+    ensure(
+        expected <= MAX_EXPECTED_ARRIVALS,
+        &root.key("fire_types"),
+        || {
+            format!(
+                "the arrival rates bring {expected:.0} fires over {} ticks on average; at most \
+             {MAX_EXPECTED_ARRIVALS}",
+                raw.ticks
+            )
+        },
+    )?;
+    let swarm_cells = cells.saturating_mul(u64::from(fleet.count));
+    ensure(
+        swarm_cells <= MAX_SWARM_CELLS,
+        &root.key("robots").key("count"),
+        || {
+            format!(
+                "{} robots × {cells} navigation cells each = {swarm_cells} cells; at most \
+                 {MAX_SWARM_CELLS} for the whole swarm (fewer robots or a smaller arena)",
+                fleet.count
+            )
+        },
+    )
 }
 
 fn check_fire_types(
@@ -1063,6 +1235,8 @@ fn check_fire_types(
                 )
             },
         )?;
+        carried(f.radius.0, &p.key("radius"))?;
+        carried(f.danger.0, &p.key("danger"))?;
         for (field, v) in [
             ("growth", f.growth.0),
             ("growth_noise", f.growth_noise.0),
@@ -1073,8 +1247,10 @@ fn check_fire_types(
             })?;
         }
         if let Some(c) = f.crews {
-            ensure(c >= 1, &p.key("crews"), || {
-                "at least one robot must be able to work a fire".to_owned()
+            ensure((1..=MAX_CREWS).contains(&c), &p.key("crews"), || {
+                format!(
+                    "at least one robot must be able to work a fire: in [1, {MAX_CREWS}], got {c}"
+                )
             })?;
         }
         let Span2(lo, hi) = f.initial_intensity;
@@ -1229,9 +1405,11 @@ fn check_robot_type(
             ));
         }
         (Some(s), None) => {
-            ensure(!by_count && s.0 > 0.0, &p.key("share"), || {
-                format!("must be positive, got {}", s.0)
-            })?;
+            ensure(
+                !by_count && s.0 > 0.0 && s.0 <= MAX_SHARE,
+                &p.key("share"),
+                || format!("must be positive, in (0, {MAX_SHARE}], got {}", Num(s.0)),
+            )?;
             s.0
         }
         (None, Some(c)) => {
@@ -1251,20 +1429,37 @@ fn check_robot_type(
             )
         },
     )?;
-    for (field, v) in [
-        ("speed", t.speed.0),
-        ("sensor_range", t.sensor_range.0),
-        ("suppression_range", t.suppression_range.0),
-        ("drain_per_metre", t.drain_per_metre.0),
-        ("drain_per_suppression", t.drain_per_suppression.0),
+    carried(t.radius.0, &p.key("radius"))?;
+    for (field, v, max) in [
+        ("speed", t.speed.0, MAX_SPEED),
+        ("sensor_range", t.sensor_range.0, MAX_RANGE),
+        ("suppression_range", t.suppression_range.0, MAX_RANGE),
+        ("drain_per_metre", t.drain_per_metre.0, MAX_ENERGY),
+        (
+            "drain_per_suppression",
+            t.drain_per_suppression.0,
+            MAX_ENERGY,
+        ),
     ] {
-        ensure(v >= 0.0, &p.key(field), || {
-            format!("must not be negative, got {v}")
+        ensure(v >= 0.0 && v <= max, &p.key(field), || {
+            format!(
+                "must not be negative nor exceed {max}: in [0, {max}], got {}",
+                Num(v)
+            )
         })?;
+        carried(v, &p.key(field))?;
     }
-    ensure(t.battery.0 > 0.0, &p.key("battery"), || {
-        format!("capacity must be positive, got {}", t.battery.0)
-    })?;
+    ensure(
+        t.battery.0 > 0.0 && t.battery.0 <= MAX_ENERGY,
+        &p.key("battery"),
+        || {
+            format!(
+                "capacity must be positive, in (0, {MAX_ENERGY}], got {}",
+                Num(t.battery.0)
+            )
+        },
+    )?;
+    carried(t.battery.0, &p.key("battery"))?;
     let quality = per_fire_type(&t.quality, fire_names, &p.key("quality"))?;
     let prior = per_fire_type(&t.prior, fire_names, &p.key("prior"))?;
     let ty = RobotType {
@@ -1695,6 +1890,249 @@ objective = "saturating"
         for (from, to, field, reason) in cases {
             let text = edit(from, to);
             assert_at(&err(&text), field, &text, to, reason);
+        }
+    }
+
+    #[test]
+    fn values_beyond_what_the_runtime_carries() {
+        // Each: the edit, the field, a part of the reason that states the allowed range.
+        let cases = [
+            ("dt = 0.5", "dt = 1e20", "dt", "[0.001, 3600]"),
+            ("dt = 0.5", "dt = 1e39", "dt", "[0.001, 3600]"),
+            ("dt = 0.5", "dt = 1e-50", "dt", "[0.001, 3600]"),
+            (
+                "ticks = 100",
+                "ticks = 4294967295",
+                "ticks",
+                "at most 1000000",
+            ),
+            (
+                "speed = 1.0",
+                "speed = 1e39",
+                "robots.types[0].speed",
+                "[0, 1000]",
+            ),
+            (
+                "sensor_range = 20.0",
+                "sensor_range = 1e300",
+                "robots.types[0].sensor_range",
+                "[0, 100000]",
+            ),
+            (
+                "battery = 100.0",
+                "battery = 1e10",
+                "robots.types[0].battery",
+                "(0, 1000000]",
+            ),
+            (
+                "drain_per_metre = 1.0",
+                "drain_per_metre = 1e-300",
+                "robots.types[0].drain_per_metre",
+                "f32",
+            ),
+            (
+                "radius = 0.4",
+                "radius = 1e-45",
+                "robots.types[0].radius",
+                "too small to carry as f32",
+            ),
+            (
+                "width = 50.0",
+                "width = 20000.0",
+                "arena.width",
+                "[1, 10000]",
+            ),
+            ("width = 50.0", "width = 0.5", "arena.width", "[1, 10000]"),
+            (
+                "crews = 3",
+                "crews = 4000000000",
+                "fire_types[1].crews",
+                "[1, 1000000]",
+            ),
+            (
+                "budget = 50.0",
+                "budget = 1e30",
+                "planning.budget",
+                "(0, 1000000000]",
+            ),
+            (
+                "epoch_ticks = 10",
+                "epoch_ticks = 4000000",
+                "planning.epoch_ticks",
+                "at most 1000000",
+            ),
+        ];
+        for (from, to, field, reason) in cases {
+            let text = edit(from, to);
+            assert_at(&err(&text), field, &text, to, reason);
+        }
+    }
+
+    #[test]
+    fn the_grid_budget_bounds_arena_and_swarm() {
+        // 2000 m × 2000 m: 4 million cells, over the per-grid budget.
+        let text = edit(
+            "width = 50.0\nheight = 40.0",
+            "width = 2000.0\nheight = 2000.0",
+        );
+        let text = text.replace("to = [25.0, 35.0]", "to = [25.0, 1500.0]");
+        assert_at(
+            &err(&text),
+            "arena",
+            &text,
+            "[arena]",
+            "4000000 navigation cells",
+        );
+        // 1000 m × 1000 m fits one grid, but not 2048 robots' grids.
+        let text = edit(
+            "width = 50.0\nheight = 40.0",
+            "width = 1000.0\nheight = 1000.0",
+        );
+        let s = Scenario::from_toml(&text, "x.toml").unwrap();
+        assert!(s.with_overrides(Some(268), None, None).is_ok());
+        let e = s.with_overrides(Some(2048), None, None).unwrap_err();
+        assert_eq!(e.field(), Some("robots.count"));
+        assert!(e.to_string().contains("at most 268435456"), "{e}");
+        // The budget's cell is the one the robots and the Analyzer use.
+        assert_eq!(
+            robot_proc::controller::ControllerConfig::default().cell_size,
+            GRID_CELL_M
+        );
+        assert_eq!(
+            analyzer_proc::config::GridConfig::default().cell_size,
+            GRID_CELL_M
+        );
+    }
+
+    #[test]
+    fn arrivals_are_bounded_over_the_run() {
+        let text = edit("arrival_rate = 0.001", "arrival_rate = 0.5");
+        let text = text.replace("ticks = 100", "ticks = 1000000");
+        let e = err(&text);
+        assert_eq!(e.field(), Some("fire_types"), "{e}");
+        assert!(e.to_string().contains("500000 fires"), "{e}");
+    }
+
+    #[test]
+    fn special_and_huge_files_are_refused_by_name() {
+        let e = Scenario::from_path(Path::new("/dev/zero")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "/dev/zero: cannot read the scenario: not a regular file but a character device"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let e = Scenario::from_path(dir.path()).unwrap_err();
+        assert!(e.to_string().ends_with("a directory"), "{e}");
+        let big = dir.path().join("big.toml");
+        let mut text = BASE.to_owned();
+        while text.len() as u64 <= MAX_SCENARIO_BYTES {
+            text.push_str("# padding padding padding padding padding padding padding\n");
+        }
+        std::fs::write(&big, &text).unwrap();
+        let e = Scenario::from_path(&big).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("larger than the limit of 1048576 bytes"),
+            "{e}"
+        );
+    }
+
+    /// Fields of BASE whose value the property tests replace.
+    const NUMBERS: [&str; 20] = [
+        "dt = 0.5",
+        "ticks = 100",
+        "width = 50.0",
+        "height = 40.0",
+        "count = 4",
+        "count = 3",
+        "radius = 0.4",
+        "speed = 1.0",
+        "sensor_range = 20.0",
+        "suppression_range = 2.0",
+        "battery = 100.0",
+        "drain_per_metre = 1.0",
+        "danger = 0.3",
+        "radius = 4.0",
+        "growth = 0.02",
+        "arrival_rate = 0.001",
+        "crews = 3",
+        "step = 0.01",
+        "epoch_ticks = 10",
+        "budget = 50.0",
+    ];
+
+    fn number_text() -> impl proptest::strategy::Strategy<Value = String> {
+        use proptest::prelude::*;
+        prop_oneof![
+            any::<f64>().prop_map(|v| format!("{v:e}")),
+            any::<i64>().prop_map(|v| v.to_string()),
+            any::<u64>().prop_map(|v| v.to_string()),
+            prop::sample::select(vec![
+                "1e39",
+                "-1e39",
+                "1e-50",
+                "1e-45",
+                "1e20",
+                "4294967295",
+                "4294967296",
+                "0",
+                "-0.0",
+                "inf",
+                "nan",
+                "1e308",
+                "5e-324",
+                "3.4028235e38",
+                "1.1754943e-38",
+            ])
+            .prop_map(str::to_owned),
+        ]
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: 256,
+            rng_algorithm: proptest::test_runner::RngAlgorithm::ChaCha,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x5ce7a),
+            failure_persistence: None,
+            ..proptest::prelude::ProptestConfig::default()
+        })]
+
+        /// Any value in any numeric field: an error naming that field, or a scenario whose map
+        /// message the bus accepts (nothing that overflows or vanishes as f32 gets through),
+        /// and overrides that are checked again without a panic.
+        #[test]
+        fn any_number_is_refused_by_field_or_carried(
+            which in 0..NUMBERS.len(),
+            value in number_text(),
+            robots in proptest::prelude::any::<u32>(),
+            ticks in proptest::prelude::any::<u32>(),
+        ) {
+            let field = NUMBERS[which];
+            let key = field.split(" = ").next().unwrap();
+            let text = edit(field, &format!("{key} = {value}"));
+            match Scenario::from_toml(&text, "x.toml") {
+                Err(e) => {
+                    let shown = e.to_string();
+                    proptest::prop_assert!(shown.starts_with("x.toml:"), "{shown}");
+                }
+                Ok(s) => {
+                    if s.validate_capacity(&crate::config::bus_capacity()).is_ok() {
+                        let mut map = crate::wire::world_map(&s);
+                        map.meta.schema = bus::SCHEMA_VERSION;
+                        let limits = bus::Limits { robots: s.fleet().count };
+                        proptest::prop_assert_eq!(bus::Validate::validate(&map, &limits), Ok(()));
+                    }
+                    let _ = s.with_overrides(Some(robots), Some(ticks), Some(u64::MAX));
+                }
+            }
+        }
+
+        /// Arbitrary text never panics the parser or the error locator.
+        #[test]
+        fn any_text_is_parsed_or_refused(text in "\\PC{0,300}", cut in 0..BASE.len()) {
+            let _ = Scenario::from_toml(&text, "x.toml");
+            let spliced = format!("{}{text}", BASE.get(..cut).unwrap_or(BASE));
+            let _ = Scenario::from_toml(&spliced, "x.toml");
         }
     }
 

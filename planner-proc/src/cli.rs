@@ -34,14 +34,15 @@ pub enum Command {
 /// Arguments of `generate-wta`.
 #[derive(Debug, clap::Args)]
 pub struct GenerateWtaArgs {
-    /// Weapons `m`.
-    #[arg(long)]
-    pub weapons: usize,
-    /// Targets `n`.
-    #[arg(long)]
-    pub targets: usize,
-    /// Uses per weapon `μ`.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Weapons `m` (1 to 1000; with the targets at most 500 000 pairs, the largest public size,
+    /// so that `solve` can read what this writes).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub weapons: u32,
+    /// Targets `n` (1 to 1000).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub targets: u32,
+    /// Uses per weapon `μ` (1 to 64).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
     pub uses: u32,
     /// RNG seed (ChaCha8).
     #[arg(long, default_value_t = 0)]
@@ -95,8 +96,10 @@ pub struct SolveArgs {
     /// RNG seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Time limit of the search in milliseconds.
-    #[arg(long, default_value_t = 1000)]
+    /// Time limit of the search in milliseconds (at most a day, so that the deadline is an
+    /// `Instant` the clock can hold).
+    #[arg(long, default_value_t = 1000,
+          value_parser = clap::value_parser!(u64).range(0..=86_400_000))]
     pub time_limit_ms: u64,
     /// Maximum PSO iterations.
     #[arg(long, default_value_t = u64::MAX)]
@@ -154,20 +157,34 @@ pub fn main() -> ExitCode {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Solve(args) => solve_cmd(&args),
-        Command::Bench(args) => crate::bench::run(&crate::bench::BenchConfig {
-            quick: args.quick,
-            json: args.json,
-            wta_dir: args.wta_dir,
-            only: args.only,
-        }),
+        Command::Bench(args) => {
+            // Checked before the benchmark's minutes, not at their end.
+            bus::user_files::prepare_file(&args.json)
+                .with_context(|| format!("--json {}", args.json.display()))?;
+            crate::bench::run(&crate::bench::BenchConfig {
+                quick: args.quick,
+                json: args.json,
+                wta_dir: args.wta_dir,
+                only: args.only,
+            })
+        }
         Command::GenerateWta(args) => generate_wta_cmd(&args),
     }
 }
 
 fn generate_wta_cmd(args: &GenerateWtaArgs) -> anyhow::Result<()> {
+    const MAX_GENERATED_PAIRS: u32 = 500_000;
+    if args.weapons * args.targets > MAX_GENERATED_PAIRS {
+        anyhow::bail!(
+            "--weapons {} --targets {}: {} pairs, at most {MAX_GENERATED_PAIRS} allowed",
+            args.weapons,
+            args.targets,
+            args.weapons * args.targets
+        );
+    }
     let text = crate::generate::WtaInstance::random(
-        args.weapons,
-        args.targets,
+        args.weapons as usize,
+        args.targets as usize,
         args.uses as usize,
         args.seed,
     )

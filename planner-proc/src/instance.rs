@@ -13,6 +13,27 @@ use crate::model::{ModelError, ObjectiveKind, Problem, ProblemSpec};
 use serde_json::Value;
 use std::path::Path;
 
+/// The largest instance file read, bytes (the WTA files of `shared/bench` are under 0.5 MiB);
+/// larger ones, and anything that is no regular file (`/dev/zero`, a FIFO), are refused.
+pub const MAX_INSTANCE_BYTES: u64 = 16 << 20;
+
+/// The most robots of an instance (after WTA's expansion of weapons into uses).
+pub const MAX_ROBOTS: usize = 1 << 20;
+
+/// The most robot–goal pairs of an instance: the problem keeps an effect and a cost per pair
+/// (16 bytes), so an instance stays under 256 MiB however its header is written.
+pub const MAX_PAIRS: usize = 1 << 24;
+
+/// Refuses `robots × goals` beyond [`MAX_PAIRS`] before anything of that size is allocated.
+fn check_pairs(robots: usize, goals: usize) -> Result<(), String> {
+    match robots.checked_mul(goals) {
+        Some(pairs) if pairs <= MAX_PAIRS => Ok(()),
+        _ => Err(format!(
+            "{robots} robots × {goals} goals exceed the limit of {MAX_PAIRS} robot–goal pairs"
+        )),
+    }
+}
+
 /// Instance file format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Format {
@@ -28,9 +49,9 @@ pub enum Format {
 /// Why an instance could not be read. Field paths look like `p[3][7]`.
 #[derive(Debug, thiserror::Error)]
 pub enum InstanceError {
-    /// The file could not be read.
-    #[error("cannot read: {0}")]
-    Io(#[from] std::io::Error),
+    /// The file could not be read (or is no regular file, or too large).
+    #[error(transparent)]
+    Read(#[from] bus::user_files::InputError),
     /// Not valid JSON.
     #[error(
         "malformed JSON at line {line}, column {column}{}: {message}",
@@ -83,7 +104,7 @@ fn at_field(field: &Option<String>) -> String {
 
 /// Reads an instance file.
 pub fn load(path: &Path, format: Format) -> Result<Problem, InstanceError> {
-    let text = std::fs::read_to_string(path)?;
+    let text = bus::user_files::read_text(path, MAX_INSTANCE_BYTES)?;
     parse(&text, format)
 }
 
@@ -225,6 +246,7 @@ fn parse_json(text: &str) -> Result<Problem, InstanceError> {
             .ok_or_else(|| field_err("p", "missing (one row per robot)"))?,
         "p",
     )?;
+    check_pairs(p_rows.len(), weights.len()).map_err(|reason| field_err("p", reason))?;
     let mut p = Vec::with_capacity(p_rows.len());
     for (i, row) in p_rows.iter().enumerate() {
         let row = array(row, &format!("p[{i}]"))?;
@@ -424,22 +446,17 @@ fn parse_wta(text: &str) -> Result<Problem, InstanceError> {
     }
     let robots = weapons
         .checked_mul(mu)
-        .filter(|&r| r <= 1 << 24)
+        .filter(|&r| r <= MAX_ROBOTS)
         .ok_or_else(|| {
             wta(
                 hline,
                 "m".into(),
-                "too many robots (m * mu > 16777216)".into(),
+                format!("too many robots (m * mu > {MAX_ROBOTS})"),
             )
         })?;
-    if weapons.saturating_mul(targets) > 1 << 26 {
-        return Err(wta(
-            hline,
-            "n".into(),
-            "too many pairs (m * n > 67108864)".into(),
-        ));
-    }
-    let mut weights = Vec::with_capacity(targets);
+    check_pairs(robots, targets).map_err(|reason| wta(hline, "n".into(), reason))?;
+    // Sized by what the file holds, not by what its header claims (`0 1000000000000 1`).
+    let mut weights = Vec::with_capacity(targets.min(text.len() / 2));
     for j in 0..targets {
         let (line, l) = lines.next().ok_or_else(|| {
             wta(
@@ -464,8 +481,9 @@ fn parse_wta(text: &str) -> Result<Problem, InstanceError> {
         }
         weights.push(v);
     }
-    let mut p = vec![vec![f64::NAN; targets]; weapons];
-    let mut seen = 0usize;
+    // The given pairs, as many as the file has lines: the dense matrix is built only once
+    // all m·n are known to be there.
+    let mut given = std::collections::BTreeMap::new();
     for (line, l) in lines {
         let t: Vec<&str> = l.split_whitespace().collect();
         if t.len() != 3 {
@@ -500,24 +518,26 @@ fn parse_wta(text: &str) -> Result<Problem, InstanceError> {
         if !(0.0..=1.0).contains(&v) {
             return Err(wta(line, field, format!("probability {v} outside [0, 1]")));
         }
-        if !p[i][j].is_nan() {
+        if given.insert((i, j), v).is_some() {
             return Err(wta(line, field, "pair given twice".into()));
         }
-        p[i][j] = v;
-        seen += 1;
     }
+    // Every key is in 0..m × 0..n and none twice: all are there iff there are m·n of them.
+    let seen = given.len();
     if seen != weapons * targets {
-        for (i, row) in p.iter().enumerate() {
-            for (j, v) in row.iter().enumerate() {
-                if v.is_nan() {
-                    return Err(wta(
-                        text.lines().count(),
-                        format!("p[{i}][{j}]"),
-                        format!("missing ({seen} of {} pairs given)", weapons * targets),
-                    ));
-                }
-            }
-        }
+        let missing = (0..weapons)
+            .flat_map(|i| (0..targets).map(move |j| (i, j)))
+            .find(|k| !given.contains_key(k))
+            .unwrap_or((0, 0));
+        return Err(wta(
+            text.lines().count(),
+            format!("p[{}][{}]", missing.0, missing.1),
+            format!("missing ({seen} of {} pairs given)", weapons * targets),
+        ));
+    }
+    let mut p: Vec<Vec<f64>> = vec![Vec::with_capacity(targets); weapons];
+    for ((i, _), v) in given {
+        p[i].push(v);
     }
     let mut rows = Vec::with_capacity(robots);
     for row in p {
@@ -630,6 +650,116 @@ mod tests {
         assert_eq!(pb.e(2, 2), 0.9);
         assert_eq!(pb.e(3, 1), 0.4);
         assert_eq!(pb.budget(), None);
+    }
+
+    #[test]
+    fn header_counts_beyond_the_limits_or_the_content_are_refused_before_allocating() {
+        // Each of these used to abort on an allocation of gigabytes or terabytes.
+        let e = parse("0 1000000000000 1\n", Format::Wta)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("file ends after 0 of 1000000000000 target values"),
+            "{e}"
+        );
+        let mut text = "1 100 16777216\n".to_owned();
+        text.push_str(&"1\n".repeat(100));
+        let e = parse(&text, Format::Wta).unwrap_err().to_string();
+        assert!(
+            e.starts_with("line 1: m: too many robots (m * mu > 1048576)"),
+            "{e}"
+        );
+        let e = parse("1 100 1048576\n1\n", Format::Wta)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("1048576 robots × 100 goals exceed the limit of 16777216"),
+            "{e}"
+        );
+        let json = format!(
+            "{{\"weights\": [{}], \"p\": [{}]}}",
+            vec!["1"; 1_000_000].join(","),
+            vec!["[]"; 1_000_000].join(",")
+        );
+        let e = err(&json);
+        assert!(
+            e.starts_with("p: 1000000 robots × 1000000 goals exceed the limit"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn files_are_read_with_a_cap() {
+        let e = load(Path::new("/dev/zero"), Format::Auto).unwrap_err();
+        assert_eq!(e.to_string(), "not a regular file but a character device");
+        let dir = tempfile::tempdir().unwrap();
+        let big = dir.path().join("big.json");
+        std::fs::write(&big, vec![b' '; MAX_INSTANCE_BYTES as usize + 1]).unwrap();
+        let e = load(&big, Format::Auto).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("larger than the limit of 16777216 bytes"),
+            "{e}"
+        );
+    }
+
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 256,
+            rng_algorithm: proptest::test_runner::RngAlgorithm::ChaCha,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x1257),
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        })]
+
+        /// Any header over a short body: an error or a problem of the header's size, never a
+        /// panic or an allocation by the header's word alone.
+        #[test]
+        fn any_wta_header_is_checked(
+            m in prop_oneof![0u64..4, any::<u64>()],
+            n in prop_oneof![0u64..4, any::<u64>()],
+            mu in prop_oneof![0u64..4, any::<u64>()],
+            body in proptest::collection::vec((0u64..4, 0u64..4, 0.0f64..=1.0), 0..12),
+        ) {
+            let mut text = format!("{m} {n} {mu}\n");
+            for k in 0..n.min(4) {
+                text.push_str(&format!("{k}\n"));
+            }
+            for (i, j, p) in &body {
+                text.push_str(&format!("{i} {j} {p}\n"));
+            }
+            if let Ok(pb) = parse(&text, Format::Wta) {
+                prop_assert_eq!(pb.goals() as u64, n);
+                prop_assert_eq!(pb.robots() as u64, m * mu);
+            }
+        }
+
+        /// Arbitrary shapes of JSON arrays: an error or a problem, never a panic.
+        #[test]
+        fn any_json_shape_is_checked(
+            weights in proptest::collection::vec(prop_oneof![Just(-1.0), 0.0f64..10.0], 0..6),
+            rows in proptest::collection::vec(proptest::collection::vec(-0.5f64..1.5, 0..6), 0..6),
+            capacity in proptest::collection::vec(prop_oneof![Just(None), (0u64..1 << 33).prop_map(Some)], 0..6),
+            budget in prop_oneof![Just(None), any::<f64>().prop_map(Some)],
+        ) {
+            let json = serde_json::json!({
+                "weights": weights, "p": rows, "capacity": capacity, "budget": budget,
+            });
+            if let Ok(pb) = parse(&json.to_string(), Format::Json) {
+                prop_assert_eq!(pb.goals(), weights.len());
+                prop_assert_eq!(pb.robots(), rows.len());
+            }
+        }
+
+        /// Arbitrary text in either format never panics.
+        #[test]
+        fn any_text_is_parsed_or_refused(text in "\\PC{0,200}") {
+            let _ = parse(&text, Format::Auto);
+            let _ = parse(&text, Format::Wta);
+            let _ = parse(&text, Format::Json);
+        }
     }
 
     #[test]

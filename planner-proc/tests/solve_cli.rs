@@ -219,3 +219,57 @@ fn missing_file_is_an_error() {
     assert!(out.stdout.is_empty());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/instance.json"));
 }
+
+/// Headers and shapes that promise more than the limits or the file hold: refused with exit
+/// status 2 before anything of their size is allocated (each used to abort with exit 134).
+#[test]
+fn oversized_instances_are_refused_before_allocating() {
+    let mut wta = String::from("1 100 16777216\n");
+    wta.push_str(&"1\n".repeat(100));
+    for j in 0..100 {
+        wta.push_str(&format!("0 {j} 0.5\n"));
+    }
+    let json = format!(
+        "{{\"weights\": [{}], \"p\": [{}]}}",
+        vec!["1"; 1_000_000].join(","),
+        vec!["[]"; 1_000_000].join(",")
+    );
+    for (text, expect) in [
+        (wta.as_str(), "too many robots"),
+        ("0 1000000000000 1\n", "file ends after 0 of 1000000000000"),
+        (
+            json.as_str(),
+            "exceed the limit of 16777216 robot–goal pairs",
+        ),
+    ] {
+        rejects(text, &[expect], &[]);
+        let f = write_instance(text);
+        let out = planner(&["solve", "--instance", f.path().to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{expect}");
+    }
+}
+
+#[test]
+fn special_files_and_out_of_range_options_are_refused() {
+    let out = planner(&["solve", "--instance", "/dev/zero"]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("/dev/zero") && stderr.contains("not a regular file"),
+        "{stderr}"
+    );
+    let f = write_instance(SMALL);
+    let out = planner(&[
+        "solve",
+        "--instance",
+        f.path().to_str().unwrap(),
+        "--time-limit-ms",
+        "18446744073709551615",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--time-limit-ms"));
+    let dir = tempfile::tempdir().unwrap();
+    let out = planner(&["bench", "--json", dir.path().to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is a directory"));
+}

@@ -89,7 +89,12 @@ impl Run {
 
 /// Runs `orchestrator args… --out <tmp>/out` to completion, killing it after `limit`.
 pub fn orchestrator(args: &[&str], limit: Duration) -> Run {
-    let dir = tempfile::tempdir().expect("temp dir");
+    orchestrator_in(tempfile::tempdir().expect("temp dir"), args, limit)
+}
+
+/// [`orchestrator`] in a temp directory the test has prepared (e.g. with a file where
+/// `<tmp>/out` goes).
+pub fn orchestrator_in(dir: tempfile::TempDir, args: &[&str], limit: Duration) -> Run {
     let out = dir.path().join("out");
     let child = Command::new(ORCHESTRATOR)
         .args(args)
