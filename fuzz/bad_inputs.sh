@@ -27,7 +27,7 @@ row() { # description, then the command
 }
 
 edit() { # sed expression → path of the edited copy of small.toml
-  local path=$work/bad-$RANDOM.toml
+  local path=$work/bad.toml
   sed "$1" "$small" >"$path"
   echo "$path"
 }

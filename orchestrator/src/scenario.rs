@@ -1487,7 +1487,8 @@ fn apportion(weights: &[f64], total: u32) -> Vec<u32> {
     }
     let quotas: Vec<f64> = weights.iter().map(|w| w * f64::from(total) / sum).collect();
     let mut counts: Vec<u32> = quotas.iter().map(|q| q.floor() as u32).collect();
-    let assigned: u32 = counts.iter().sum();
+    // In u64: rounding may make the floors add up past `total` (an override up to u32::MAX).
+    let assigned: u64 = counts.iter().map(|&c| u64::from(c)).sum();
     let mut order: Vec<usize> = (0..weights.len()).collect();
     order.sort_by(|&i, &j| {
         let (fi, fj) = (quotas[i] - quotas[i].floor(), quotas[j] - quotas[j].floor());
@@ -1496,9 +1497,9 @@ fn apportion(weights: &[f64], total: u32) -> Vec<u32> {
     for &i in order
         .iter()
         .cycle()
-        .take(total.saturating_sub(assigned) as usize)
+        .take(usize::try_from(u64::from(total).saturating_sub(assigned)).unwrap_or(0))
     {
-        counts[i] += 1;
+        counts[i] = counts[i].saturating_add(1);
     }
     counts
 }
