@@ -18,6 +18,10 @@
 //!   process's membership in a run: [`Bus`]), [`liveness`] (dead-node sweeps, what a run left,
 //!   clean-up), [`logging`].
 //!
+//! [`user_files`] (uses none of them) reads the files a user names (scenario, planner instance)
+//! with a size cap and checks output paths before the work starts; the orchestrator and the
+//! planner share it.
+//!
 //! [`bench`] is not part of the runtime: the bus benchmark's probe topics and its raw-iceoryx2
 //! baseline, which the orchestrator's `bench-bus` uses.
 
