@@ -113,6 +113,9 @@ row '`--out` below a file' "$orch" run --quiet --scenario "$small" --out "$work/
 row '`compare --seeds 0`' "$orch" compare --scenario "$small" --seeds 0 --out "$work/c"
 row '`bench-faults --json DIR`' "$orch" bench-faults --quick --scenario "$small" --json "$work" --out "$work/bf"
 row '`bench-bus --json DIR`' "$orch" bench-bus --quick --json "$work"
+row '`bench-bus --peers 100000`' "$orch" bench-bus --quick --peers 100000
+row '`bench-bus --payloads 12`' "$orch" bench-bus --quick --payloads 12
+row '`bench-bus --samples 0`' "$orch" bench-bus --quick --samples 0
 printf '1 100 16777216\n' >"$work/w1.txt"
 for i in $(seq 100); do echo 1; done >>"$work/w1.txt"
 printf '0 1000000000000 1\n' >"$work/w2.txt"

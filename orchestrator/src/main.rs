@@ -40,6 +40,8 @@ mod limits {
     pub const SEEDS: u32 = 1000;
     /// `--per-kind`.
     pub const PER_KIND: u32 = 100;
+    /// `bench-bus --samples`: round trips per payload.
+    pub const BENCH_SAMPLES: u64 = 10_000_000;
 }
 
 /// A fraction in [0, 1] (`--chaos`).
@@ -287,6 +289,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Command::BenchBus(args) => {
             bus::logging::init("warn");
+            check_bench_bus(&args)?;
             if let Some(json) = &args.json {
                 prepare_file(json, "--json")?;
             }
@@ -510,6 +513,41 @@ fn parse_window(text: &str, ticks: u32) -> anyhow::Result<std::ops::Range<u32>> 
         )));
     }
     Ok(from..to)
+}
+
+/// `bench-bus`'s counts within what one machine and the probe messages carry (the benchmark
+/// would otherwise start any number of peer processes, or cut a payload silently).
+fn check_bench_bus(args: &orchestrator::bench::bus::BenchArgs) -> anyhow::Result<()> {
+    if let Some(p) = args
+        .peers
+        .iter()
+        .find(|&&p| p == 0 || p as usize > bus::MAX_ROBOTS)
+    {
+        return Err(bad(format!(
+            "--peers {p}: must be in 1..={} (the bus's process limit)",
+            bus::MAX_ROBOTS
+        )));
+    }
+    let max_bytes = bus::bench::probe::MAX_PROBE_BYTES;
+    if let Some(b) = args
+        .payloads
+        .iter()
+        .find(|&&b| b == 0 || b % 8 != 0 || b > max_bytes)
+    {
+        return Err(bad(format!(
+            "--payloads {b}: must be a multiple of 8 in 8..={max_bytes} bytes"
+        )));
+    }
+    if let Some(n) = args
+        .samples
+        .filter(|n| !(1..=limits::BENCH_SAMPLES).contains(n))
+    {
+        return Err(bad(format!(
+            "--samples {n}: must be in 1..={}",
+            limits::BENCH_SAMPLES
+        )));
+    }
+    Ok(())
 }
 
 /// Creates the output directory `dir` (given as `option`, or its default) and checks that
