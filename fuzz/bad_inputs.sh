@@ -98,6 +98,9 @@ row '`--chaos 1.5`' run --scenario "$small" --chaos 1.5
 row '`--chaos NaN`' run --scenario "$small" --chaos NaN
 row '`--chaos 0.3 --chaos-window 10..5`' run --scenario "$small" --chaos 0.3 --chaos-window 10..5
 row '`--chaos-window 5..10` without `--chaos`' run --scenario "$small" --chaos-window 5..10
+row '`--comm-range 0`' run --scenario "$small" --comm-range 0
+row '`--comm-range 1e7`' run --scenario "$small" --comm-range 1e7
+row '`--planner cbba --kill analyzer@5`' run --scenario "$small" --planner cbba --kill analyzer@5
 row '`--kill robot:1@5000` on a 50-tick run' run --scenario "$small" --ticks 50 --kill robot:1@5000
 row '`--kill robot:99@5` (20 robots)' run --scenario "$small" --kill robot:99@5
 row '`--kill robot:1@x`' run --scenario "$small" --kill robot:1@x
@@ -111,11 +114,34 @@ touch "$work/afile"
 row '`--out` naming an existing file' "$orch" run --quiet --scenario "$small" --out "$work/afile"
 row '`--out` below a file' "$orch" run --quiet --scenario "$small" --out "$work/afile/sub"
 row '`compare --seeds 0`' "$orch" compare --scenario "$small" --seeds 0 --out "$work/c"
+row '`compare --policies fips,bogus`' "$orch" compare --scenario "$small" --policies fips,bogus --out "$work/c"
 row '`bench-faults --json DIR`' "$orch" bench-faults --quick --scenario "$small" --json "$work" --out "$work/bf"
 row '`bench-bus --json DIR`' "$orch" bench-bus --quick --json "$work"
 row '`bench-bus --peers 100000`' "$orch" bench-bus --quick --peers 100000
 row '`bench-bus --payloads 12`' "$orch" bench-bus --quick --payloads 12
 row '`bench-bus --samples 0`' "$orch" bench-bus --quick --samples 0
+echo s3cret >"$work/secret"
+remote() { run --scenario "$small" --robots 20 --listen tcp/127.0.0.1:7 --remote b:5 --secret-file "$work/secret" "$@"; }
+row '`--listen 127.0.0.1:7447`' run --scenario "$small" --listen 127.0.0.1:7447 --remote b:5 --secret-file "$work/secret"
+row '`--remote b/c:5`' run --scenario "$small" --listen tcp/127.0.0.1:7 --remote b/c:5 --secret-file "$work/secret"
+row '`--remote b:0`' run --scenario "$small" --listen tcp/127.0.0.1:7 --remote b:0 --secret-file "$work/secret"
+row '`--remote b:30` (20 robots)' run --scenario "$small" --robots 20 --listen tcp/127.0.0.1:7 --remote b:30 --secret-file "$work/secret"
+row '`--remote b:5 --remote b:5`' remote --remote b:5
+row '`--secret-file /dev/zero`' run --scenario "$small" --listen tcp/127.0.0.1:7 --remote b:5 --secret-file /dev/zero
+row '`--kill robot:17@5` (robot on host `b`)' remote --kill robot:17@5
+row '`--remote b:5` without `--listen`' run --scenario "$small" --remote b:5
+row '`host --connect udp/127.0.0.1:7447`' "$orch" host --connect udp/127.0.0.1:7447 --name b --secret-file "$work/secret" --once
+row '`host --name "a b"`' "$orch" host --connect tcp/127.0.0.1:7 --name "a b" --secret-file "$work/secret" --once
+row '`host --startup-timeout-s 0`' "$orch" host --connect tcp/127.0.0.1:7 --name b --secret-file "$work/secret" --startup-timeout-s 0
+row '`--record DIR`' "$orch" run --quiet --scenario "$small" --out "$work/r" --record "$work"
+row '`--live localhost` (no port)' "$orch" run --quiet --scenario "$small" --out "$work/r" --live localhost
+row '`--kill recorder@5` without `--record`' "$orch" run --quiet --scenario "$small" --out "$work/r" --kill recorder@5
+row '`bench-record --pairs 0`' "$orch" bench-record --scenario "$small" --pairs 0 --out "$work/br"
+row '`bench-record --json DIR`' "$orch" bench-record --scenario "$small" --json "$work" --out "$work/br"
+row '`replay FILE` without `--check` or `--planner`' "$orch" replay "$work/afile"
+row '`replay /dev/zero --check`' "$orch" replay /dev/zero --check
+row '`replay` of a missing file' "$orch" replay "$work/missing.mcap" --check
+row '`replay` of a file that is no MCAP' "$orch" replay "$small" --check
 printf '1 100 16777216\n' >"$work/w1.txt"
 for i in $(seq 100); do echo 1; done >>"$work/w1.txt"
 printf '0 1000000000000 1\n' >"$work/w2.txt"

@@ -14,14 +14,16 @@ cd "$(dirname "$0")"
 seconds=${1:?usage: fuzz/run.sh SECONDS [TARGET...]}
 shift
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(scenario instance_json instance_wta)
+[ ${#targets[@]} -gt 0 ] || targets=(scenario instance_json instance_wta bus_messages)
 
 triple=$(rustc -vV | sed -n 's/^host: //p')
 # Instrument only the code of the target (not build scripts or proc macros: hence --target).
 export RUSTFLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=4 \
 -Cllvm-args=-sanitizer-coverage-inline-8bit-counters -Cllvm-args=-sanitizer-coverage-pc-table \
 -Cllvm-args=-sanitizer-coverage-trace-compares --cfg fuzzing -Cdebug-assertions"
-nice -n 10 cargo build --release --locked --target "$triple" --bins
+# Not --locked: fuzz/Cargo.lock follows the workspace's dependencies, which move with every
+# crate that lands; a stale lock must not fail the CI (refresh it with `cargo metadata`).
+nice -n 10 cargo build --release --target "$triple" --bins
 
 failed=0
 printf '%-14s %12s %8s %8s\n' target executions corpus crashes

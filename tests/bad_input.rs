@@ -158,6 +158,9 @@ fn command_line_values_beyond_their_range_are_refused_by_option() {
         (vec!["--planner-iterations", "0"], "--planner-iterations"),
         (vec!["--chaos", "1.5"], "--chaos"),
         (vec!["--chaos", "NaN"], "--chaos"),
+        (vec!["--comm-range", "0"], "--comm-range"),
+        (vec!["--comm-range", "1e7"], "--comm-range"),
+        (vec!["--comm-range", "inf"], "--comm-range"),
     ] {
         let mut all = vec!["run", "--scenario", &s, "--quiet"];
         all.extend_from_slice(&args);
@@ -196,6 +199,10 @@ fn faults_that_can_never_fire_are_refused() {
             "--chaos-window 5..10: without --chaos",
         ),
         (vec!["--resume", "robot:2@9"], "--resume robot:2@9"),
+        (
+            vec!["--planner", "cbba", "--kill", "analyzer@5"],
+            "analyzer targeted, but the run has none",
+        ),
         (vec!["--kill", "orchestrator@5:TERM"], "only KILL"),
         (
             vec!["--kill", "robot:3@5", "--kill", "robot:3@9:STOP"],
@@ -233,4 +240,44 @@ fn an_output_path_that_is_a_file_is_refused_naming_out() {
         err.contains("--json ") && err.contains("is a directory"),
         "{err}"
     );
+}
+
+#[test]
+fn recording_replay_and_live_options_are_refused_by_option() {
+    let s = small();
+    let dir = tempfile::tempdir().unwrap();
+    let record = dir.path().to_str().unwrap().to_owned();
+    let err = refused_in(
+        dir,
+        &["run", "--scenario", &s, "--quiet", "--record", &record],
+    );
+    assert!(
+        err.contains("--record ") && err.contains("is a directory"),
+        "{err}"
+    );
+    // A port someone else listens on: refused before any process starts.
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let err = refused(&["run", "--scenario", &s, "--quiet", "--live", &addr]);
+    assert!(
+        err.contains(&format!("--live {addr}: cannot listen")),
+        "{err}"
+    );
+    let err = refused(&["run", "--scenario", &s, "--quiet", "--live", "localhost"]);
+    assert!(err.contains("--live"), "{err}");
+    for pairs in ["0", "101"] {
+        let err = refused(&["bench-record", "--scenario", &s, "--pairs", pairs]);
+        assert!(err.contains("--pairs"), "{err}");
+    }
+    let err = refused(&["replay", "/dev/zero"]);
+    assert!(
+        err.contains("--check") && err.contains("--planner"),
+        "{err}"
+    );
+    let err = refused(&["replay", "/dev/zero", "--check"]);
+    assert!(
+        err.starts_with("replay: /dev/zero: not a regular file"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
 }

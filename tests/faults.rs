@@ -233,3 +233,25 @@ fn malformed_samples_are_rejected_counted_and_change_nothing() {
     assert_eq!(run.read("timeline.csv"), clean_run.read("timeline.csv"));
     assert_eq!(report.damage, clean.damage);
 }
+
+/// Well-formed but implausible samples: an assignment of an epoch far beyond the clock (taken,
+/// it would hide every real assignment after it), one whose orders name a goal it does not
+/// carry, a problem of an epoch far beyond the clock (solved, it would make every real
+/// problem look stale). Every robot, the Analyzer and the orchestrator reject and count both
+/// assignments, the planner the problem, and the run is the clean run.
+#[test]
+fn implausible_assignments_are_rejected_by_every_receiver() {
+    let (clean_run, clean) = run_with(&[]);
+    let (run, report) = run_with(&[
+        "--corrupt",
+        "future-assignment@90",
+        "--corrupt",
+        "mismatched-assignment@100",
+        "--corrupt",
+        "future-problem@110",
+    ]);
+    assert_eq!(report.corrupted.len(), 3);
+    assert_eq!(report.bus.rejected, 2 * (20 + 2) + 1, "{:#?}", report.bus);
+    assert_eq!(run.read("timeline.csv"), clean_run.read("timeline.csv"));
+    assert_eq!(report.damage, clean.damage);
+}

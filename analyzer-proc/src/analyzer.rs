@@ -11,7 +11,7 @@ use bus::{
     AnalyzerStatus, AssignmentHeader, AttemptOutcome, MAX_FIRE_TYPES, MAX_ROBOT_TYPES,
     MAX_SEEN_FIRES, ReportKind, RobotOrder, RobotReport, SCHEMA_VERSION, SENDER_ANALYZER, WorldMap,
 };
-use nav::{NavError, Point, distance};
+use nav::{NavError, Point};
 
 pub use problem::{Assessment, Ineligible};
 
@@ -19,6 +19,7 @@ use crate::arena::Arena;
 use crate::config::{AnalyzerConfig, ConfigError};
 use crate::estimate::{GrowthEstimate, GrowthRates, Occurrence, QualityDegree};
 use crate::goals::{Goal, GoalList, Sighting, Threat};
+use crate::model;
 use crate::resources::{Battery, ResourceList};
 use crate::reward::{AssignmentError, EpochReward, RewardWindow};
 use crate::robots::{RobotEntry, RobotList};
@@ -344,24 +345,22 @@ impl Analyzer {
         let position = Point::new(f64::from(report.position.x), f64::from(report.position.y));
         let detections = report.detections();
         let range = kind.sensor_range - self.config.sensor_margin;
-        // With a full detection list, fires beyond the farthest one may have been cut.
-        let truncated_beyond = (detections.len() >= MAX_SEEN_FIRES).then(|| {
+        let truncated_beyond = model::truncated_beyond(
+            position,
             detections
                 .iter()
-                .map(|d| {
-                    distance(
-                        position,
-                        Point::new(f64::from(d.position.x), f64::from(d.position.y)),
-                    )
-                })
-                .fold(0.0, f64::max)
-        });
+                .map(|d| Point::new(f64::from(d.position.x), f64::from(d.position.y))),
+        );
         let (arena, margin) = (&self.arena, self.config.sight_margin);
         self.goals.not_seen(report.tick, detections, |threat| {
-            let d = distance(position, threat.position);
-            d <= range
-                && truncated_beyond.is_none_or(|far| d < far - 1e-3)
-                && arena.in_sight(position, threat.position, margin)
+            model::looked_for(
+                position,
+                threat.position,
+                range,
+                truncated_beyond,
+                arena.walls(),
+                margin,
+            )
         });
     }
 

@@ -8,21 +8,12 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use bus::WorldMap;
-use nav::{DistanceField, GridSpec, Map, OccupancyGrid, Point, Segment, segment_distance};
+use nav::{DistanceField, GridSpec, Map, OccupancyGrid, Point, Segment};
 
 use crate::analyzer::AnalyzerError;
 use crate::config::AnalyzerConfig;
-
-/// What the Analyzer knows of a robot kind from the map, in f64.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Kind {
-    pub(crate) speed: f64,
-    pub(crate) sensor_range: f64,
-    pub(crate) suppress_range: f64,
-    pub(crate) capacity: f64,
-    pub(crate) drain_per_metre: f64,
-    pub(crate) drain_per_suppress: f64,
-}
+use crate::model;
+pub(crate) use crate::model::Kind;
 
 /// The map's figures, the grids and the distance fields of the threats.
 #[derive(Debug, Clone)]
@@ -41,6 +32,17 @@ pub(crate) struct Arena {
     kind_grid: Vec<usize>,
     /// Per fire, one distance field per grid (`None`: the fire lies in a wall).
     fields: BTreeMap<u32, Vec<Option<DistanceField>>>,
+}
+
+/// The map's walls as segments, metres.
+pub fn wall_segments(map: &WorldMap) -> Vec<Segment> {
+    map.walls()
+        .iter()
+        .map(|w| Segment {
+            a: Point::new(f64::from(w.a.x), f64::from(w.a.y)),
+            b: Point::new(f64::from(w.b.x), f64::from(w.b.y)),
+        })
+        .collect()
 }
 
 fn map_err(field: impl Into<String>, reason: impl Into<String>) -> AnalyzerError {
@@ -80,37 +82,14 @@ impl Arena {
             return Err(map_err("dt", format!("{dt} is not a positive tick length")));
         }
         let kinds = kinds(map)?;
-        let walls: Vec<Segment> = map
-            .walls()
-            .iter()
-            .map(|w| Segment {
-                a: Point::new(f64::from(w.a.x), f64::from(w.a.y)),
-                b: Point::new(f64::from(w.b.x), f64::from(w.b.y)),
-            })
-            .collect();
+        let walls = wall_segments(map);
         let arena = Map {
             width: f64::from(map.width),
             height: f64::from(map.height),
             obstacles: walls.clone(),
         };
         let (grids, kind_grid) = grids(config, map, &arena)?;
-        let horizon = match config.horizon_ticks {
-            Some(h) => h as f64,
-            None => {
-                let slowest = kinds
-                    .iter()
-                    .map(|k| k.speed)
-                    .filter(|&s| s > 0.0)
-                    .fold(f64::INFINITY, f64::min);
-                if slowest.is_finite() {
-                    (2.0 * (arena.width + arena.height) / (slowest * dt))
-                        .ceil()
-                        .max(1.0)
-                } else {
-                    1000.0
-                }
-            }
-        };
+        let horizon = model::horizon_ticks(config, &kinds, arena.width, arena.height, dt);
         Ok(Self {
             robots: map.robots,
             dt,
@@ -139,11 +118,9 @@ impl Arena {
         fraction * self.kind(kind).map_or(0.0, |k| k.capacity)
     }
 
-    /// Clear sight from `from` to `to`: the line passes every wall by more than `margin`.
-    pub(crate) fn in_sight(&self, from: Point, to: Point, margin: f64) -> bool {
-        self.walls
-            .iter()
-            .all(|w| segment_distance(from, to, w.a, w.b) > margin)
+    /// The walls, for clear sight (`model::looked_for`).
+    pub(crate) fn walls(&self) -> &[Segment] {
+        &self.walls
     }
 
     /// Builds the distance fields of fire `fire` at `at` unless it has them (fires do not
@@ -197,14 +174,7 @@ fn kinds(map: &WorldMap) -> Result<Vec<Kind>, AnalyzerError> {
                 ));
             }
         }
-        kinds.push(Kind {
-            speed: f64::from(kind.speed_limit),
-            sensor_range: f64::from(kind.sensor_range),
-            suppress_range: f64::from(kind.suppress_range),
-            capacity: f64::from(kind.battery_capacity),
-            drain_per_metre: f64::from(kind.drain_per_metre),
-            drain_per_suppress: f64::from(kind.drain_per_suppress),
-        });
+        kinds.push(Kind::from_map(kind));
     }
     Ok(kinds)
 }

@@ -76,6 +76,25 @@ impl QualityDegree {
         }
     }
 
+    /// Adds `successes` and `failures` at once (outcomes counted elsewhere); out-of-range
+    /// indices are ignored.
+    pub fn add_counts(
+        &mut self,
+        robot_type: usize,
+        fire_type: usize,
+        successes: u64,
+        failures: u64,
+    ) {
+        for (table, n) in [
+            (&mut self.successes, successes),
+            (&mut self.failures, failures),
+        ] {
+            if let Some(c) = table.get_mut(robot_type).and_then(|r| r.get_mut(fire_type)) {
+                *c += n;
+            }
+        }
+    }
+
     /// `p̂ = (s·π + S) / (s + S + F)`; 0 for unknown indices.
     pub fn estimate(&self, robot_type: usize, fire_type: usize) -> f64 {
         let (s, f) = self.counts(robot_type, fire_type);

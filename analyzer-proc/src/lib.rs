@@ -111,12 +111,14 @@ mod arena;
 pub mod config;
 pub mod estimate;
 pub mod goals;
+pub mod model;
 pub mod process;
 pub mod resources;
 pub mod reward;
 pub mod robots;
 
 pub use analyzer::{Analyzer, AnalyzerError, Assessment, Counters, Ineligible, ReportError};
+pub use arena::wall_segments;
 pub use config::{
     AnalyzerConfig, ConfigError, EffectModel, FireTypeConfig, GoalValue, GridConfig, Objective,
     RobotTypeConfig, SuppressionConfig,

@@ -51,13 +51,13 @@ pub enum ProcessError {
     /// The configuration file is unusable.
     #[error(transparent)]
     Config(#[from] ConfigError),
-    /// The configuration file could not be read.
+    /// The configuration file could not be read (or was refused: not the run's own file).
     #[error("cannot read {path}: {source}")]
     Read {
         /// The file.
         path: PathBuf,
         /// Why.
-        source: std::io::Error,
+        source: bus::run_files::RunFileError,
     },
     /// The Analyzer could not be built from the map.
     #[error(transparent)]
@@ -68,7 +68,7 @@ pub enum ProcessError {
         /// The file.
         path: PathBuf,
         /// Why.
-        source: std::io::Error,
+        source: bus::run_files::RunFileError,
     },
     /// The orchestrator died; the Analyzer left.
     #[error("the orchestrator is gone")]
@@ -76,10 +76,13 @@ pub enum ProcessError {
 }
 
 fn read_config(path: &std::path::Path) -> Result<AnalyzerConfig, ProcessError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ProcessError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text =
+        bus::run_files::read_text(path, bus::run_files::MAX_STATE_BYTES).map_err(|source| {
+            ProcessError::Read {
+                path: path.to_path_buf(),
+                source,
+            }
+        })?;
     Ok(AnalyzerConfig::from_json(
         &text,
         &path.display().to_string(),
@@ -175,8 +178,13 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
         let Some(tick) = tick else { continue };
         // READY only tells the orchestrator a robot's controller is built.
         reports.drain(|r| {
-            if r.kind != ReportKind::READY {
-                pending.push(r)
+            if r.kind == ReportKind::READY {
+                return;
+            }
+            // A report far ahead of the clock would wait in `pending` for ever.
+            match bus::check_not_ahead("report.tick", r.tick, tick) {
+                Ok(()) => pending.push(r),
+                Err(why) => reports.reject(why),
             }
         })?;
         pending.sort_by_key(|r| (r.tick, r.meta.sender, r.meta.seq));
@@ -193,10 +201,12 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
         if !args.no_planning && a.should_plan(tick) {
             let (header, candidates) = a.build_problem(tick);
             published = header.epoch;
-            problems.send_with(candidates.len(), |h| *h = header, |i| candidates[i])?;
+            // Saved before the epoch goes out: a restart resumes at least from what the
+            // planner, the robots and the orchestrator may have seen of it.
             if let Some(path) = &args.snapshot_file {
                 save(path, a)?;
             }
+            problems.send_with(candidates.len(), |h| *h = header, |i| candidates[i])?;
         }
         let mut status = a.status(tick);
         status.published_epoch = published;
@@ -215,7 +225,7 @@ fn start(
     snapshot: Option<&std::path::Path>,
 ) -> Result<Analyzer, ProcessError> {
     if let Some(path) = snapshot.filter(|p| p.exists()) {
-        match std::fs::read(path)
+        match bus::run_files::read(path, bus::run_files::MAX_STATE_BYTES)
             .map_err(|e| e.to_string())
             .and_then(|bytes| {
                 Analyzer::restore(config.clone(), map, &bytes).map_err(|e| e.to_string())
@@ -232,14 +242,12 @@ fn start(
     Ok(Analyzer::new(config.clone(), map)?)
 }
 
-/// Writes the snapshot atomically (temp file + rename).
+/// Writes the snapshot atomically and private to this user (a new 0600 file renamed into
+/// place).
 fn save(path: &std::path::Path, analyzer: &Analyzer) -> Result<(), ProcessError> {
-    let err = |source| ProcessError::Save {
+    let bytes = analyzer.snapshot()?;
+    bus::run_files::write(path, &bytes).map_err(|source| ProcessError::Save {
         path: path.to_path_buf(),
         source,
-    };
-    let bytes = analyzer.snapshot()?;
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(err)?;
-    std::fs::rename(&tmp, path).map_err(err)
+    })
 }

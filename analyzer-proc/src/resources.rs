@@ -3,12 +3,11 @@
 //!
 //! The figures arrive in the report that also moves the robot in the RobotList, so they are
 //! kept in its [`RobotEntry`]; the ResourceList is the view that reads them and owns the
-//! battery rules: a robot is available while its battery is above its reserve, and it is
-//! eligible for a goal only if the battery pays for the trip (with a margin) and at least one
-//! tick of work.
+//! availability rule: a robot is available while its battery is above its reserve. Whether the
+//! battery pays for a goal's trip (with a margin) and at least one tick of work is
+//! `model::work_ticks`, shared with the robots' CBBA.
 
-use crate::Ineligible;
-use crate::arena::{Arena, Kind};
+use crate::arena::Arena;
 use crate::config::AnalyzerConfig;
 use crate::robots::{RobotEntry, RobotList, RobotState};
 
@@ -29,8 +28,6 @@ pub(crate) struct Battery<'a> {
     arena: &'a Arena,
     /// Fraction of its capacity a robot must keep.
     reserve: f64,
-    /// Safety factor on the trip energy.
-    trip_margin: f64,
 }
 
 impl<'a> Battery<'a> {
@@ -38,7 +35,6 @@ impl<'a> Battery<'a> {
         Self {
             arena,
             reserve: config.battery_reserve,
-            trip_margin: config.trip_margin,
         }
     }
 
@@ -50,30 +46,6 @@ impl<'a> Battery<'a> {
     /// In the list, with battery above the reserve.
     pub(crate) fn available(&self, r: &RobotEntry) -> bool {
         r.state == RobotState::Active && r.battery > self.reserve(r)
-    }
-
-    /// Energy of driving `drive_m` metres for a robot of `kind`.
-    pub(crate) fn trip(&self, kind: &Kind, drive_m: f64) -> f64 {
-        kind.drain_per_metre * drive_m
-    }
-
-    /// Ticks of work the battery of `r` pays for after a trip of energy `trip` (with the
-    /// margin) and the reserve; [`Ineligible::Battery`] if it does not pay for the trip.
-    pub(crate) fn work_ticks(
-        &self,
-        r: &RobotEntry,
-        kind: &Kind,
-        trip: f64,
-    ) -> Result<f64, Ineligible> {
-        let spare = r.battery - self.reserve(r) - (1.0 + self.trip_margin) * trip;
-        if spare <= 0.0 {
-            return Err(Ineligible::Battery);
-        }
-        Ok(if kind.drain_per_suppress > 0.0 {
-            spare / kind.drain_per_suppress
-        } else {
-            f64::INFINITY
-        })
     }
 }
 

@@ -13,15 +13,15 @@ use crate::error::{BusError, setup_err};
 use crate::messages::MAX_ROBOTS;
 use crate::validate::Limits;
 
-/// How every run's iceoryx2 prefix begins (`sw<pid>_<n>_<ns>_`): the orchestrator's pid comes
-/// next, so what a dead orchestrator left can be told from a live one's.
+/// How every run's iceoryx2 prefix begins (`sw<pid>-<start>_<n>_`): the orchestrator's pid
+/// and start time come next, so what a dead orchestrator left can be told from a live one's,
+/// also when its pid has been reused (see [`crate::liveness::purge_stale_runs`]).
 pub(crate) const PREFIX_HEAD: &str = "sw";
-/// How every run's root directory name begins (`swarm-bus-<pid>_<n>_<ns>`).
+/// How every run's root directory name begins (`swarm-bus-<pid>-<start>_<n>`).
 pub(crate) const ROOT_HEAD: &str = "swarm-bus-";
 
-/// Ports beyond one per robot that any service may need: orchestrator, analyzer, planner,
-/// restarted instances of them, and tools attached for inspection.
-pub const SPARE_PORTS: usize = 8;
+// A topic's limit, defined with the topics (which must not depend on the run's config).
+pub use crate::topics::SPARE_PORTS;
 
 /// How a process finds its run's bus. The orchestrator creates it and passes it to every child
 /// on the command line (see [`BusConfig::to_args`]).
@@ -40,13 +40,21 @@ pub struct BusConfig {
 
 impl BusConfig {
     /// A fresh, unique configuration for one run of `robots` robots, rooted under `base`
-    /// (usually the system temp directory). The root directory is not created here; iceoryx2
-    /// creates it on first use.
+    /// (usually the system temp directory). Its names record this process's pid and start
+    /// time. The root directory is not created here: [`BusConfig::create_root`] makes it.
     pub fn unique(base: &Path, robots: u32) -> Result<Self, BusError> {
         static COUNTER: AtomicU64 = AtomicU64::new(0);
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let nanos = crate::clock::monotonic_ns() % 1_000_000_000_000;
-        let id = format!("{}_{n}_{nanos}", std::process::id());
+        let pid = std::process::id();
+        let start = crate::clock::process_start_time(pid).ok_or_else(|| {
+            BusError::Config(format!(
+                "cannot read this process's start time from /proc/{pid}/stat"
+            ))
+        })?;
+        // A pid and its start time name one process for the whole uptime, and the counter
+        // one run of it: nothing more is needed to be unique, and the names stay short (a
+        // listener's socket path, root + prefix + a 39-digit id, must fit in 108 bytes).
+        let id = format!("{pid}-{start}_{n}");
         let config = Self {
             prefix: format!("{PREFIX_HEAD}{id}_"),
             root: base.join(format!("{ROOT_HEAD}{id}")),
@@ -72,6 +80,29 @@ impl BusConfig {
     pub fn limits(&self) -> Limits {
         Limits {
             robots: self.robots,
+        }
+    }
+
+    /// Makes the run's root directory, fresh and private (mode 0700): nobody else can plant or
+    /// redirect the files the run keeps in it. A directory already there is refused. The
+    /// orchestrator calls it before anything of the run exists.
+    pub fn create_root(&self) -> Result<(), BusError> {
+        self.check()?;
+        crate::run_files::create_dir(&self.root).map_err(|source| self.root_error(source))
+    }
+
+    /// Makes the root directory if it is not there (mode 0700), and checks that it is a
+    /// directory of this user that nobody else may enter; every process does this when it
+    /// joins the run ([`crate::Bus::join`]).
+    pub fn check_root(&self) -> Result<(), BusError> {
+        self.check()?;
+        crate::run_files::ensure_dir(&self.root).map_err(|source| self.root_error(source))
+    }
+
+    fn root_error(&self, source: crate::run_files::RunFileError) -> BusError {
+        BusError::RunFile {
+            path: self.root.display().to_string(),
+            source,
         }
     }
 
@@ -125,10 +156,14 @@ impl BusConfig {
         pubsub.max_nodes = ports;
         pubsub.max_publishers = ports;
         pubsub.max_subscribers = ports;
-        // Every robot's report publisher may leave with a sample still queued (at the stop,
-        // or killed); the subscriber keeps such connections until drained. The default 128
-        // overflowed with 1000 robots.
-        pubsub.subscriber_expired_connection_buffer = ports;
+        // Every publisher of a service may leave with a sample still queued (at the stop, or
+        // killed); the subscriber keeps such connections until drained, so it needs room for
+        // as many as a service has publishers (iceoryx2's default 128 overflowed with 1000
+        // robots on one report service). No more: every `receive` walks the whole buffer, and
+        // each slot holds a connection of a few KiB in every subscriber of every process
+        // (sized to the robot count, it was most of a robot's heap and time per tick).
+        pubsub.subscriber_expired_connection_buffer =
+            crate::topics::max_publishers_per_service(self.robots as usize);
         // A blocked publisher stalls the whole swarm; a full queue drops its oldest sample
         // instead, and the receiver counts the gap.
         pubsub.enable_safe_overflow = true;
@@ -156,10 +191,38 @@ mod tests {
         let b = BusConfig::unique(&std::env::temp_dir(), 100).unwrap();
         assert_ne!(a.prefix, b.prefix);
         assert_ne!(a.root, b.root);
+        let start = crate::clock::process_start_time(std::process::id()).unwrap();
+        let owner = format!("{}-{start}_", std::process::id());
+        assert!(
+            a.prefix.starts_with(&format!("{PREFIX_HEAD}{owner}")),
+            "{}",
+            a.prefix
+        );
+        let root = a.root.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(root.starts_with(&format!("{ROOT_HEAD}{owner}")), "{root}");
         let mut args = vec!["x".to_string()];
         args.extend(a.to_args());
         let parsed = Cli::try_parse_from(args).unwrap();
         assert_eq!(parsed.bus, a);
+    }
+
+    #[test]
+    fn the_root_is_made_fresh_and_private() {
+        use std::os::unix::fs::PermissionsExt;
+        let base = tempfile::tempdir().unwrap();
+        let c = BusConfig::unique(base.path(), 2).unwrap();
+        c.create_root().unwrap();
+        let mode = std::fs::metadata(&c.root).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o700);
+        c.check_root().unwrap();
+        let again = c.create_root().unwrap_err().to_string();
+        assert!(again.contains("exists already"), "{again}");
+        // A root planted as a link to somewhere else is refused by every joiner.
+        let other = BusConfig::unique(base.path(), 2).unwrap();
+        std::os::unix::fs::symlink(&c.root, &other.root).unwrap();
+        let e = other.check_root().unwrap_err().to_string();
+        assert!(e.contains("symbolic link"), "{e}");
+        assert!(other.create_root().is_err());
     }
 
     #[test]
@@ -176,12 +239,12 @@ mod tests {
         let c = BusConfig::unique(&std::env::temp_dir(), 1000).unwrap();
         let ice = c.iceoryx().unwrap();
         assert!(ice.defaults.publish_subscribe.max_publishers >= 1000);
-        assert!(
-            ice.defaults
-                .publish_subscribe
-                .subscriber_expired_connection_buffer
-                >= 1000
-        );
+        // Room for every publisher of the largest service (a report shard), not one per robot.
+        let expired = ice
+            .defaults
+            .publish_subscribe
+            .subscriber_expired_connection_buffer;
+        assert!((crate::topics::REPORT_SHARD + SPARE_PORTS..100).contains(&expired));
         assert!(ice.defaults.event.max_listeners >= 1000);
         assert!(ice.defaults.publish_subscribe.enable_safe_overflow);
     }

@@ -33,6 +33,15 @@ pub enum BusError {
         /// Allowed entries.
         max: usize,
     },
+    /// A file or directory of the run was refused (planted, a link, another user's) or could
+    /// not be made.
+    #[error("cannot use `{path}`: {source}")]
+    RunFile {
+        /// The file or directory.
+        path: String,
+        /// Why.
+        source: crate::run_files::RunFileError,
+    },
     /// Removing a run's leftovers failed.
     #[error("cleaning up {path}: {source}")]
     Cleanup {

@@ -7,9 +7,10 @@
 //!
 //! The modules, from the bottom up; each uses only modules above it in this list (the bus's
 //! test `module_graph` checks it):
-//! - [`error`], [`clock`], [`validate`] (the checks, and the [`Limits`] they check against),
+//! - [`run_files`] (the run's own directories, state files and shared pages, made so that
+//!   another user cannot plant or redirect them), [`error`], [`clock`], [`validate`] (the checks, and the [`Limits`] they check against),
 //!   `wire_enum` (the shape of an enumerated wire field), [`messages`] (every wire type and its
-//!   check);
+//!   check), [`observe`] (the observers' messages: the world's truth, the recorder's status);
 //! - `futex` (every futex system call), `termination` (the SIGTERM/SIGINT handler), `spin`
 //!   (the hybrid wait's spinning budget), [`shm`] (shared files of atomics);
 //! - [`config`] (a run's iceoryx2 configuration), [`topics`] (what each topic carries and its
@@ -18,7 +19,7 @@
 //!   process's membership in a run: [`Bus`]), [`liveness`] (dead-node sweeps, what a run left,
 //!   clean-up), [`logging`].
 //!
-//! [`user_files`] (uses none of them) reads the files a user names (scenario, planner instance)
+//! [`user_files`] (uses only [`run_files`]) reads the files a user names (scenario, planner instance)
 //! with a size cap and checks output paths before the work starts; the orchestrator and the
 //! planner share it.
 //!
@@ -35,7 +36,9 @@ pub mod liveness;
 pub mod logging;
 pub mod messages;
 pub mod node;
+pub mod observe;
 pub mod port;
+pub mod run_files;
 mod services;
 pub mod shm;
 mod spin;
@@ -52,10 +55,11 @@ pub use config::BusConfig;
 pub use error::BusError;
 pub use messages::*;
 pub use node::Bus;
+pub use observe::*;
 pub use port::{Publisher, SlicePublisher, SliceSubscriber, SliceView, Subscriber};
 pub use services::ServiceHandles;
 pub use topics::{MessageTopic, SliceTopic};
-pub use validate::{Limits, ReceiveStats, Rejection, Validate};
+pub use validate::{FAR_AHEAD, Limits, ReceiveStats, Rejection, Validate, check_not_ahead};
 pub use waiter::{WaitSet, Waiter, Wake, WakeMode, WakeSource, Wakeup};
 
 /// How a process of a run ended, when it ended without an error.
@@ -76,4 +80,12 @@ impl Ending {
             Ending::Terminated => 128 + 15,
         }
     }
+}
+
+/// True once per SIGTERM or SIGINT this process received since the last look: the same
+/// requests a [`WaitSet`] reports as [`Wake::Terminate`], for a process that waits on something
+/// other than the bus for a while (a host agent between runs). Installs the handler on first use.
+pub fn take_termination() -> bool {
+    termination::install();
+    termination::take()
 }

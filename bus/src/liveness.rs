@@ -209,7 +209,7 @@ impl RunScope {
                 config.check()?;
                 Ok(config.prefix.clone())
             }
-            RunScope::Owner { pid, .. } => Ok(format!("{PREFIX_HEAD}{pid}_")),
+            RunScope::Owner { pid, .. } => Ok(format!("{PREFIX_HEAD}{pid}-")),
         }
     }
 
@@ -225,7 +225,7 @@ impl RunScope {
                 }
             }
             RunScope::Owner { pid, base } => {
-                let head = format!("{ROOT_HEAD}{pid}_");
+                let head = format!("{ROOT_HEAD}{pid}-");
                 let mut roots: Vec<PathBuf> = std::fs::read_dir(base)
                     .map(|d| {
                         d.flatten()
@@ -429,32 +429,73 @@ pub struct StaleRuns {
     pub roots: usize,
 }
 
-/// The orchestrator pid a run's name starts with (`sw<pid>_…` in `/dev/shm`,
-/// `swarm-bus-<pid>_…` for roots), as made by [`BusConfig::unique`].
-fn run_owner(name: &str, prefix: &str) -> Option<i32> {
-    let rest = name.strip_prefix(prefix)?;
-    let digits: &str = &rest[..rest.find('_')?];
-    digits.parse().ok()
+/// The orchestrator that made a run, as the run's names record it ([`BusConfig::unique`]):
+/// `sw<pid>-<start>_…` in `/dev/shm`, `swarm-bus-<pid>-<start>_…` for roots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Owner {
+    pid: u32,
+    /// Its start time, clock ticks since boot ([`crate::clock::process_start_time`]).
+    start: u64,
 }
 
-fn pid_alive(pid: i32) -> bool {
-    // SAFETY: signal 0 only asks whether the process exists.
-    let rc = unsafe { libc::kill(pid, 0) };
-    rc == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
+fn run_owner(name: &str, head: &str) -> Option<Owner> {
+    let rest = name.strip_prefix(head)?;
+    let (pid, start) = rest[..rest.find('_')?].split_once('-')?;
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    if !digits(pid) || !digits(start) {
+        return None;
+    }
+    Some(Owner {
+        pid: pid.parse().ok()?,
+        start: start.parse().ok()?,
+    })
+}
+
+/// True only if the orchestrator `owner` is provably gone: no process has its pid, or the
+/// one that has it started at another time (the pid was reused). Never for pid 0 or 1 (not an
+/// orchestrator of ours; `kill(0, …)` would even mean our own process group) nor for this
+/// process; a process whose start time cannot be read counts as the owner.
+fn owner_gone(owner: Owner, me: u32) -> bool {
+    if owner.pid <= 1 || owner.pid == me {
+        return false;
+    }
+    let Ok(pid) = libc::pid_t::try_from(owner.pid) else {
+        // Beyond any pid the kernel hands out.
+        return true;
+    };
+    match crate::clock::process_start_time(owner.pid) {
+        Some(start) => start != owner.start,
+        None => {
+            // SAFETY: signal 0 only asks whether the process exists; `pid` > 1.
+            let rc = unsafe { libc::kill(pid, 0) };
+            rc != 0 && std::io::Error::last_os_error().raw_os_error() == Some(libc::ESRCH)
+        }
+    }
 }
 
 /// Removes what runs of dead orchestrators left behind: their `/dev/shm` files and their root
 /// directories under `base`. An orchestrator killed with SIGKILL cannot clean up after itself;
-/// the next one does. A run whose orchestrator pid is alive (or reused) is left alone.
+/// the next one does. Only what is provably stale goes: a run whose orchestrator is gone (its
+/// pid is free, or taken by a process that started at another time), never one of pid 0 or
+/// 1, and only files and directories of this user (a link is never followed).
 pub fn purge_stale_runs(base: &Path) -> Result<StaleRuns, BusError> {
-    purge_stale_runs_in(Path::new(SHM_DIR), base)
+    purge_stale_runs_in(Path::new(SHM_DIR), base, crate::run_files::effective_uid())
 }
 
 /// [`purge_stale_runs`] over the shared-memory files in `shm_dir` (a test's own directory:
-/// in /dev/shm, any run starting meanwhile would race it for the same stale files).
-fn purge_stale_runs_in(shm_dir: &Path, base: &Path) -> Result<StaleRuns, BusError> {
-    let me = std::process::id() as i32;
-    let stale = |pid: i32| pid != me && !pid_alive(pid);
+/// in /dev/shm, any run starting meanwhile would race it for the same stale files), for the
+/// files of user `uid`.
+fn purge_stale_runs_in(shm_dir: &Path, base: &Path, uid: u32) -> Result<StaleRuns, BusError> {
+    use std::os::unix::fs::MetadataExt;
+    let me = std::process::id();
+    let stale = |owner: Owner| owner_gone(owner, me);
+    // `lstat`: a link is judged (and removed) as the link, whatever it points to.
+    let mine = |entry: &std::fs::DirEntry, dir: bool| {
+        entry
+            .path()
+            .symlink_metadata()
+            .is_ok_and(|m| m.uid() == uid && m.is_dir() == dir && !m.file_type().is_symlink())
+    };
     let mut removed = StaleRuns::default();
     let entries = std::fs::read_dir(shm_dir).map_err(|source| BusError::Cleanup {
         path: shm_dir.display().to_string(),
@@ -463,6 +504,7 @@ fn purge_stale_runs_in(shm_dir: &Path, base: &Path) -> Result<StaleRuns, BusErro
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
         if run_owner(&name, PREFIX_HEAD).is_some_and(stale)
+            && mine(&entry, false)
             && std::fs::remove_file(entry.path()).is_ok()
         {
             removed.shm_files += 1;
@@ -472,6 +514,7 @@ fn purge_stale_runs_in(shm_dir: &Path, base: &Path) -> Result<StaleRuns, BusErro
         for entry in entries.flatten() {
             let name = entry.file_name().to_string_lossy().into_owned();
             if run_owner(&name, ROOT_HEAD).is_some_and(stale)
+                && mine(&entry, true)
                 && std::fs::remove_dir_all(entry.path()).is_ok()
             {
                 removed.roots += 1;
@@ -487,31 +530,119 @@ mod tests {
 
     #[test]
     fn run_names_give_their_owner() {
-        assert_eq!(run_owner("sw1234_0_55_something", "sw"), Some(1234));
-        assert_eq!(run_owner("swarm-bus-77_1_9", "swarm-bus-"), Some(77));
+        let owner = |pid, start| Some(Owner { pid, start });
+        assert_eq!(run_owner("sw1234-99_0_55_something", "sw"), owner(1234, 99));
+        assert_eq!(run_owner("swarm-bus-77-5_1_9", "swarm-bus-"), owner(77, 5));
+        // Names without a start time (older builds) or with anything but digits name no
+        // owner that could be proven gone: they are never purged.
+        assert_eq!(run_owner("sw1234_0_55_something", "sw"), None);
+        assert_eq!(run_owner("sw+12-3_0", "sw"), None);
+        assert_eq!(run_owner("sw12-+3_0", "sw"), None);
+        assert_eq!(run_owner("sw-12-3_0", "sw"), None);
         assert_eq!(run_owner("sway_1", "sw"), None);
         assert_eq!(run_owner("iox2_abc", "sw"), None);
     }
 
+    /// A test's own shared-memory directory and base, with files and roots named as runs of
+    /// the given owners make them.
+    struct Planted {
+        shm: tempfile::TempDir,
+        base: tempfile::TempDir,
+    }
+
+    impl Planted {
+        fn new() -> Self {
+            Self {
+                shm: tempfile::tempdir().unwrap(),
+                base: tempfile::tempdir().unwrap(),
+            }
+        }
+
+        /// A run of the orchestrator `pid` that started at `start`: its shm file and root.
+        fn run(&self, pid: u32, start: u64) -> (PathBuf, PathBuf) {
+            let shm = self.shm.path().join(format!("sw{pid}-{start}_0_1_test"));
+            let root = self
+                .base
+                .path()
+                .join(format!("swarm-bus-{pid}-{start}_0_1"));
+            std::fs::write(&shm, b"x").unwrap();
+            std::fs::create_dir_all(root.join("run")).unwrap();
+            (shm, root)
+        }
+
+        fn purge(&self, uid: u32) -> StaleRuns {
+            purge_stale_runs_in(self.shm.path(), self.base.path(), uid).unwrap()
+        }
+    }
+
+    fn start_of(pid: u32) -> u64 {
+        crate::clock::process_start_time(pid).unwrap()
+    }
+
     #[test]
     fn stale_runs_of_dead_owners_are_removed_and_live_ones_kept() {
-        let base = tempfile::tempdir().unwrap();
-        let shm = tempfile::tempdir().unwrap();
+        let planted = Planted::new();
         // A pid far above pid_max cannot be alive.
-        let dead = 2_000_000_000;
+        let dead = planted.run(2_000_000_000, 7);
         let me = std::process::id();
-        let dead_root = base.path().join(format!("swarm-bus-{dead}_0_1"));
-        let live_root = base.path().join(format!("swarm-bus-{me}_0_1"));
-        std::fs::create_dir_all(&dead_root).unwrap();
-        std::fs::create_dir_all(&live_root).unwrap();
-        let dead_shm = shm.path().join(format!("sw{dead}_0_1_test"));
-        let live_shm = shm.path().join(format!("sw{me}_0_1_test"));
-        std::fs::write(&dead_shm, b"x").unwrap();
-        std::fs::write(&live_shm, b"x").unwrap();
-        let removed = purge_stale_runs_in(shm.path(), base.path()).unwrap();
+        let live = planted.run(me, start_of(me));
+        let removed = planted.purge(crate::run_files::effective_uid());
         assert_eq!((removed.roots, removed.shm_files), (1, 1));
-        assert!(!dead_root.exists() && !dead_shm.exists());
-        assert!(live_root.exists() && live_shm.exists());
+        assert!(!dead.0.exists() && !dead.1.exists());
+        assert!(live.0.exists() && live.1.exists());
+    }
+
+    /// A live process whose pid a dead run names, but which started at another time, has
+    /// reused the pid: the run is stale. With the right start time it is the owner.
+    #[test]
+    fn a_reused_pid_is_not_taken_for_the_owner() {
+        let mut sleeper = std::process::Command::new("sleep")
+            .arg("600")
+            .spawn()
+            .unwrap();
+        let pid = sleeper.id();
+        let planted = Planted::new();
+        let owner = planted.run(pid, start_of(pid));
+        let reused = planted.run(pid, start_of(pid) - 1);
+        let removed = planted.purge(crate::run_files::effective_uid());
+        let _ = sleeper.kill();
+        let _ = sleeper.wait();
+        assert_eq!((removed.roots, removed.shm_files), (1, 1));
+        assert!(owner.0.exists() && owner.1.exists());
+        assert!(!reused.0.exists() && !reused.1.exists());
+    }
+
+    /// pid 1 (init) and pid 0 never name a stale run, whatever start time the names give.
+    #[test]
+    fn runs_of_pid_0_and_1_are_never_purged() {
+        let planted = Planted::new();
+        let init = planted.run(1, start_of(1) + 1);
+        let zero = planted.run(0, 1);
+        let removed = planted.purge(crate::run_files::effective_uid());
+        assert_eq!(removed, StaleRuns::default());
+        assert!(init.0.exists() && init.1.exists());
+        assert!(zero.0.exists() && zero.1.exists());
+    }
+
+    /// Files and roots of a dead run that belong to another user are left to that user; a
+    /// link named like a stale root is removed as a link, never followed.
+    #[test]
+    fn only_this_users_files_are_purged_and_links_not_followed() {
+        let planted = Planted::new();
+        let dead = planted.run(2_000_000_000, 7);
+        let me = crate::run_files::effective_uid();
+        // Purging as another user: every file here is someone else's.
+        assert_eq!(planted.purge(me.wrapping_add(1)), StaleRuns::default());
+        assert!(dead.0.exists() && dead.1.exists());
+        // A link named like a stale run's root, to a directory that must survive.
+        let keep = tempfile::tempdir().unwrap();
+        std::fs::write(keep.path().join("precious"), b"x").unwrap();
+        let link = planted.base.path().join("swarm-bus-2000000001-7_0_1");
+        std::os::unix::fs::symlink(keep.path(), &link).unwrap();
+        let removed = planted.purge(me);
+        assert_eq!((removed.roots, removed.shm_files), (1, 1));
+        assert!(!dead.0.exists() && !dead.1.exists());
+        assert!(keep.path().join("precious").exists());
     }
 
     /// What an orchestrator's runs left, found by its pid: the shm files and roots of all of
@@ -540,16 +671,27 @@ mod tests {
         let base = tempfile::tempdir().unwrap();
         let _files = [owner, other].map(|pid| RunGuard::new(RunScope::owner(pid, base.path())));
         for pid in [owner, other] {
+            let start = start_of(pid);
             for run in 0..2 {
-                std::fs::create_dir_all(base.path().join(format!("swarm-bus-{pid}_{run}_9")))
-                    .unwrap();
-                std::fs::write(Path::new(SHM_DIR).join(format!("sw{pid}_{run}_9_x")), b"").unwrap();
+                std::fs::create_dir_all(
+                    base.path().join(format!("swarm-bus-{pid}-{start}_{run}_9")),
+                )
+                .unwrap();
+                std::fs::write(
+                    Path::new(SHM_DIR).join(format!("sw{pid}-{start}_{run}_9_x")),
+                    b"",
+                )
+                .unwrap();
             }
         }
         let left = leftovers(RunScope::owner(owner, base.path())).unwrap();
+        let start = start_of(owner);
         assert_eq!(
             left.shm_files,
-            vec![format!("sw{owner}_0_9_x"), format!("sw{owner}_1_9_x")]
+            vec![
+                format!("sw{owner}-{start}_0_9_x"),
+                format!("sw{owner}-{start}_1_9_x")
+            ]
         );
         assert_eq!(left.roots.len(), 2, "{left:?}");
         assert!(left.processes.is_empty());
@@ -572,7 +714,7 @@ mod tests {
         use std::os::unix::process::ExitStatusExt;
         let (config, guard) = RunGuard::unique(&std::env::temp_dir(), 2).unwrap();
         let mut child = crate::testing::child("liveness::tests::run_process", &config, &[]);
-        std::fs::create_dir_all(&config.root).unwrap();
+        config.create_root().unwrap();
         let bell = crate::bell::RunBell::open(&config).unwrap();
         std::mem::forget(bell);
         let left = leftovers(&config).unwrap();

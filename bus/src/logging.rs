@@ -1,7 +1,9 @@
 //! One logging setup for every process of a run: `tracing` to stderr, filtered by `RUST_LOG`,
 //! with iceoryx2's own log routed through it (its `tracing` feature) at a matching level.
 
-use tracing_subscriber::EnvFilter;
+use tracing_subscriber::layer::{Layer, SubscriberExt};
+use tracing_subscriber::util::SubscriberInitExt;
+use tracing_subscriber::{EnvFilter, Registry};
 
 /// The default filter of the many child processes: warnings, but iceoryx2's own only from
 /// errors up. iceoryx2 warns (with a dump of its port state) about races a restart makes on
@@ -13,6 +15,15 @@ pub const CHILD_DEFAULT: &str = "warn,iceoryx2_bb_loggers=error";
 /// e.g. `"info"` for the orchestrator and `"warn"` for the many children. Calling it twice is
 /// harmless (the second call does nothing).
 pub fn init(default: &str) {
+    init_with(default, tracing_subscriber::layer::Identity::new());
+}
+
+/// Like [`init`], with one more layer beside the log output that sees events by its own filter
+/// (the bridge counts the peers Zenoh refused this way).
+pub fn init_with<L>(default: &str, extra: L)
+where
+    L: Layer<Registry> + Send + Sync + 'static,
+{
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(default));
     // iceoryx2 filters before tracing sees anything; let everything through that tracing may
     // want, and leave the decision to the filter above.
@@ -32,8 +43,11 @@ pub fn init(default: &str) {
         _ => iceoryx2::prelude::LogLevel::Error,
     };
     iceoryx2::prelude::set_log_level(level);
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    let output = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
+        .with_filter(filter);
+    let _ = tracing_subscriber::registry()
+        .with(extra)
+        .with(output)
         .try_init();
 }

@@ -1,11 +1,20 @@
 //! Every message that crosses the bus.
 //!
 //! All types are `#[repr(C)]`, `Copy` and [`ZeroCopySend`]: they live in shared memory as they are,
-//! so nothing is serialised. iceoryx2 matches payload types by name, which is why they are defined
-//! once, here, and nowhere else. Geometry is in metres (`f32` on the wire: the arena is at most a
-//! few kilometres across, so the precision is sub-millimetre and the frames stay small).
+//! so nothing is serialised on the bus (the serde and JSON Schema derives are for recordings:
+//! the recorder writes every sample as JSON). iceoryx2 matches payload types by name, which is
+//! why they are defined once, here, and nowhere else. Geometry is in metres (`f32` on the wire:
+//! the arena is at most a few kilometres across, so the precision is sub-millimetre and the
+//! frames stay small).
+//!
+//! They are also [`Pod`] (checked at compile time: no padding, every bit pattern valid), so a
+//! message crosses to another host as its own bytes and is read back without `unsafe`; a
+//! received value is validated like one from shared memory.
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 use crate::validate::{Limits, Rejection, Validate, check_finite, check_index, check_unit};
 use crate::wire_enum::wire_enum;
@@ -30,7 +39,19 @@ pub const MAX_GOALS: usize = 128;
 
 /// Stamped on every message by the sending port: who sent it, in which order, and when.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct Meta {
     /// [`SCHEMA_VERSION`] of the sender.
     pub schema: u32,
@@ -51,7 +72,19 @@ pub const SENDER_PLANNER: u32 = 0xFFFF_0003;
 
 /// A point or a vector in the arena, metres.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct Point {
     /// Metres from the arena's left edge.
     pub x: f32,
@@ -75,7 +108,19 @@ impl Point {
 
 /// A fire as one robot perceives it.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct FireSeen {
     /// The fire's id, stable for its lifetime and never reused.
     pub id: u32,
@@ -100,7 +145,19 @@ impl FireSeen {
 
 /// A wall: a line segment robots cannot cross and sensors cannot see through.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct Wall {
     /// One end.
     pub a: Point,
@@ -110,7 +167,19 @@ pub struct Wall {
 
 /// What every robot of one type can do.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct RobotKind {
     /// Body radius, metres.
     pub radius: f32,
@@ -133,7 +202,9 @@ pub struct RobotKind {
 /// The static description of the run every process needs: arena, walls, robot kinds and clock.
 /// Published once with history, so late joiners and restarted processes get it too.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable, Serialize, Deserialize, JsonSchema,
+)]
 pub struct WorldMap {
     /// Stamp.
     pub meta: Meta,
@@ -158,6 +229,8 @@ pub struct WorldMap {
     /// Unused, keeps the layout 8-byte aligned.
     pub reserved: u32,
     /// The walls.
+    #[serde(with = "serde_big_array::BigArray")]
+    #[schemars(with = "Vec<Wall>")]
     pub walls: [Wall; MAX_OBSTACLES],
     /// The robot kinds.
     pub kinds: [RobotKind; MAX_ROBOT_TYPES],
@@ -196,7 +269,19 @@ impl WorldMap {
 
 /// Header of one lockstep frame: the tick it opens and what the robots must do.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct FrameHeader {
     /// Stamp.
     pub meta: Meta,
@@ -216,7 +301,21 @@ pub struct FrameHeader {
 /// [`FrameHeader::flags`]: a set of bits, each one of the constants; a receiver rejects a frame
 /// with any other bit set.
 #[repr(transparent)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    Eq,
+    Hash,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
+#[serde(transparent)]
 pub struct FrameFlags(pub u32);
 
 impl FrameFlags {
@@ -252,7 +351,19 @@ wire_enum! {
 
 /// One robot's sensing slice in a frame: its own body and the fires it can see.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct RobotSense {
     /// Robot id; equals the entry's index in the frame.
     pub robot: u32,
@@ -337,7 +448,19 @@ wire_enum! {
 
 /// One robot's answer to a frame: its command, what it saw, and its own health.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct RobotReport {
     /// Stamp; `meta.sender` is the robot id.
     pub meta: Meta,
@@ -409,7 +532,19 @@ wire_enum! {
 
 /// One goal of a planning problem: an action against one threat (several goals may share one).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct GoalSpec {
     /// Stable goal id (never reused in a run).
     pub goal: u32,
@@ -430,7 +565,9 @@ pub struct GoalSpec {
 /// Header of a planning problem: the goals and the constraints; the slice holds the eligible
 /// (robot, goal) pairs. A robot without any pair is idle by necessity.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable, Serialize, Deserialize, JsonSchema,
+)]
 pub struct ProblemHeader {
     /// Stamp.
     pub meta: Meta,
@@ -452,6 +589,8 @@ pub struct ProblemHeader {
     /// Robots the Analyzer believes alive.
     pub n_robots: u32,
     /// The goals.
+    #[serde(with = "serde_big_array::BigArray")]
+    #[schemars(with = "Vec<GoalSpec>")]
     pub goals: [GoalSpec; MAX_GOALS],
 }
 
@@ -481,7 +620,19 @@ impl ProblemHeader {
 
 /// One eligible (robot, goal) pair of a problem.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct Candidate {
     /// Robot id.
     pub robot: u32,
@@ -496,7 +647,9 @@ pub struct Candidate {
 /// Header of an assignment: which goal each robot works on in this epoch. The slice has one
 /// entry per robot, indexed by robot id.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable, Serialize, Deserialize, JsonSchema,
+)]
 pub struct AssignmentHeader {
     /// Stamp.
     pub meta: Meta,
@@ -521,6 +674,8 @@ pub struct AssignmentHeader {
     /// Valid entries of [`AssignmentHeader::goals`].
     pub n_goals: u32,
     /// The goals, as in the problem.
+    #[serde(with = "serde_big_array::BigArray")]
+    #[schemars(with = "Vec<GoalSpec>")]
     pub goals: [GoalSpec; MAX_GOALS],
 }
 
@@ -552,7 +707,19 @@ impl AssignmentHeader {
 
 /// One robot's order in an assignment.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct RobotOrder {
     /// Index into [`AssignmentHeader::goals`], or [`NONE`] (no goal: explore).
     pub goal: u32,
@@ -566,7 +733,9 @@ impl Default for RobotOrder {
 
 /// What the Analyzer did with one tick's reports; the orchestrator's lockstep waits for it.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable, Serialize, Deserialize, JsonSchema,
+)]
 pub struct AnalyzerStatus {
     /// Stamp.
     pub meta: Meta,
@@ -620,6 +789,9 @@ wire_enum! {
         ANALYZER = 1,
         /// The planner.
         PLANNER = 2,
+        /// The orchestrator (its bye: everything of the run has been said, the recorder may
+        /// close its file).
+        ORCHESTRATOR = 3,
     }
 }
 
@@ -636,7 +808,19 @@ wire_enum! {
 /// A process other than a robot announcing itself: the orchestrator starts the clock only when
 /// every process is connected, or the first frame or problem could miss a subscriber.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    ZeroCopySend,
+    Pod,
+    Zeroable,
+    Serialize,
+    Deserialize,
+    JsonSchema,
+)]
 pub struct Presence {
     /// Stamp.
     pub meta: Meta,
@@ -769,6 +953,190 @@ impl Validate for AnalyzerStatus {
     }
 }
 
+/// Fires one robot's bids can carry: its goal list (burning fires and fires known out).
+pub const MAX_BID_FIRES: usize = 32;
+/// Slot tasks per fire: a crew of at most this many robots is planned per fire.
+pub const MAX_BID_SLOTS: usize = 16;
+/// Slot tasks in one bids message.
+pub const MAX_BID_TASKS: usize = MAX_BID_FIRES * MAX_BID_SLOTS;
+
+/// [`BidFire::state`]: the fire burns.
+pub const BID_FIRE_BURNING: u32 = 0;
+/// [`BidFire::state`]: the fire was seen to be out.
+pub const BID_FIRE_OUT: u32 = 1;
+
+/// One fire of a robot's goal list as it passes it on: what was observed, and when.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
+pub struct BidFire {
+    /// The world's fire id.
+    pub id: u32,
+    /// Index into the scenario's fire types.
+    pub fire_type: u32,
+    /// Observed centre.
+    pub position: Point,
+    /// Observed radius, metres.
+    pub radius: f32,
+    /// Observed intensity in [0, 1].
+    pub intensity: f32,
+    /// Tick of the observation (a newer one replaces an older one everywhere).
+    pub seen_tick: u64,
+    /// `BID_FIRE_*`.
+    pub state: u32,
+    /// Slot tasks of this fire in [`BidsHeader::tasks`] (0 for a fire that is out).
+    pub slots: u32,
+}
+
+/// One slot task as the sender believes it: CBBA's winner `z` and winning bid `y`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
+pub struct BidTask {
+    /// The fire.
+    pub fire: u32,
+    /// The slot in its crew, from 0.
+    pub slot: u32,
+    /// The winning robot, or [`NONE`].
+    pub winner: u32,
+    /// The winning bid (expected prevented damage), ≥ 0; 0 without a winner.
+    pub bid: f32,
+}
+
+/// A robot's own suppression outcomes against one fire type, so far.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Pod, Zeroable)]
+pub struct BidOutcomes {
+    /// Attempts that knocked the fire down.
+    pub successes: u32,
+    /// Attempts that missed.
+    pub failures: u32,
+}
+
+/// One robot's CBBA state after a consensus round, for its neighbours: its goal list and, per
+/// slot task, the winner and bid it knows of. The slice holds its timestamps `s[k]`, one per
+/// robot of the run. Tasks come grouped by fire in the order of `fires`, slots from 0.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
+pub struct BidsHeader {
+    /// Stamp; `meta.sender` is the robot id.
+    pub meta: Meta,
+    /// The tick of the round this is the result of.
+    pub tick: u64,
+    /// Valid entries of [`BidsHeader::fires`].
+    pub n_fires: u32,
+    /// Valid entries of [`BidsHeader::tasks`]: the sum of the fires' slots.
+    pub n_tasks: u32,
+    /// Neighbours' messages the sender used in this round.
+    pub heard: u32,
+    /// The sender's robot type (index into [`WorldMap::kinds`]).
+    pub kind: u32,
+    /// The sender's own suppression outcomes, per fire type.
+    pub outcomes: [BidOutcomes; MAX_FIRE_TYPES],
+    /// The goal list.
+    pub fires: [BidFire; MAX_BID_FIRES],
+    /// The slot tasks.
+    pub tasks: [BidTask; MAX_BID_TASKS],
+}
+
+impl Default for BidsHeader {
+    fn default() -> Self {
+        Self {
+            meta: Meta::default(),
+            tick: 0,
+            n_fires: 0,
+            n_tasks: 0,
+            heard: 0,
+            kind: 0,
+            outcomes: [BidOutcomes::default(); MAX_FIRE_TYPES],
+            fires: [BidFire::default(); MAX_BID_FIRES],
+            tasks: [BidTask::default(); MAX_BID_TASKS],
+        }
+    }
+}
+
+impl BidsHeader {
+    /// The valid fires.
+    pub fn fires(&self) -> &[BidFire] {
+        &self.fires[..(self.n_fires as usize).min(MAX_BID_FIRES)]
+    }
+    /// The valid slot tasks.
+    pub fn tasks(&self) -> &[BidTask] {
+        &self.tasks[..(self.n_tasks as usize).min(MAX_BID_TASKS)]
+    }
+    /// Bytes of the header that carry something: all of it but the unused fire and task
+    /// entries.
+    pub fn valid_bytes(&self) -> usize {
+        let unused_fires = MAX_BID_FIRES - self.fires().len();
+        let unused_tasks = MAX_BID_TASKS - self.tasks().len();
+        std::mem::size_of::<Self>()
+            - unused_fires * std::mem::size_of::<BidFire>()
+            - unused_tasks * std::mem::size_of::<BidTask>()
+    }
+}
+
+/// `s[k]`: the time (a round number, 0 = never) of the newest information the sender has from
+/// robot `k`, the entry's index.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Pod, Zeroable)]
+pub struct BidStamp {
+    /// The round.
+    pub round: u64,
+}
+
+impl Validate for BidStamp {
+    fn validate(&self, _limits: &Limits) -> Result<(), Rejection> {
+        Ok(())
+    }
+}
+
+impl Validate for BidsHeader {
+    fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
+        self.meta.validate(limits)?;
+        check_index("bids.sender", self.meta.sender, limits.robots as usize)?;
+        check_count("bids.n_fires", self.n_fires, MAX_BID_FIRES + 1)?;
+        check_count("bids.n_tasks", self.n_tasks, MAX_BID_TASKS + 1)?;
+        check_count("bids.heard", self.heard, limits.robots as usize)?;
+        check_index("bids.kind", self.kind, MAX_ROBOT_TYPES)?;
+        let mut tasks = self.tasks().iter();
+        let mut slots_total = 0usize;
+        for fire in self.fires() {
+            check_index("bids.fire.fire_type", fire.fire_type, MAX_FIRE_TYPES)?;
+            fire.position.check("bids.fire.position")?;
+            check_unit("bids.fire.intensity", fire.intensity as f64)?;
+            check_finite("bids.fire.radius", fire.radius as f64)?;
+            let out_of_range = |field| Err(Rejection::OutOfRange { field });
+            if fire.radius < 0.0 {
+                return out_of_range("bids.fire.radius");
+            }
+            if fire.state > BID_FIRE_OUT || (fire.state == BID_FIRE_OUT && fire.slots != 0) {
+                return out_of_range("bids.fire.state");
+            }
+            check_count("bids.fire.slots", fire.slots, MAX_BID_SLOTS + 1)?;
+            slots_total += fire.slots as usize;
+            for slot in 0..fire.slots {
+                let Some(task) = tasks.next() else {
+                    return out_of_range("bids.n_tasks");
+                };
+                if task.fire != fire.id || task.slot != slot {
+                    return out_of_range("bids.task.slot");
+                }
+                if task.winner != NONE {
+                    check_index("bids.task.winner", task.winner, limits.robots as usize)?;
+                }
+                check_finite("bids.task.bid", task.bid as f64)?;
+                if task.bid < 0.0 || (task.winner == NONE && task.bid != 0.0) {
+                    return out_of_range("bids.task.bid");
+                }
+            }
+        }
+        if slots_total != self.n_tasks as usize {
+            return Err(Rejection::OutOfRange {
+                field: "bids.n_tasks",
+            });
+        }
+        Ok(())
+    }
+}
+
 impl Validate for Meta {
     fn validate(&self, _limits: &Limits) -> Result<(), Rejection> {
         if self.schema != SCHEMA_VERSION {
@@ -884,6 +1252,16 @@ fn check_count(field: &'static str, value: u32, bound: usize) -> Result<(), Reje
     check_index(field, value, bound)
 }
 
+/// The first `size_of::<T>()` bytes of `bytes` (zero-filled beyond its end) as a `T`: what a
+/// receiver finds in shared memory another process wrote, for the fuzz target and the
+/// property test of the validators.
+pub fn from_bytes<T: Pod>(bytes: &[u8]) -> T {
+    let mut value = T::zeroed();
+    let n = bytes.len().min(size_of::<T>());
+    bytemuck::bytes_of_mut(&mut value)[..n].copy_from_slice(&bytes[..n]);
+    value
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -954,6 +1332,74 @@ mod tests {
         assert_eq!(r.validate(&limits()), Ok(()));
     }
 
+    fn good_bids() -> BidsHeader {
+        let mut b = BidsHeader {
+            meta: good_report().meta,
+            tick: 4,
+            n_fires: 2,
+            n_tasks: 2,
+            ..Default::default()
+        };
+        b.fires[0] = BidFire {
+            id: 7,
+            slots: 2,
+            intensity: 0.4,
+            ..Default::default()
+        };
+        b.fires[1] = BidFire {
+            id: 9,
+            state: BID_FIRE_OUT,
+            ..Default::default()
+        };
+        b.tasks[0] = BidTask {
+            fire: 7,
+            slot: 0,
+            winner: 3,
+            bid: 0.25,
+        };
+        b.tasks[1] = BidTask {
+            fire: 7,
+            slot: 1,
+            winner: NONE,
+            bid: 0.0,
+        };
+        b
+    }
+
+    #[test]
+    fn good_bids_pass() {
+        assert_eq!(good_bids().validate(&limits()), Ok(()));
+    }
+
+    #[test]
+    fn bids_with_a_bad_field_are_rejected() {
+        type Edit = fn(&mut BidsHeader);
+        let edits: [(&str, Edit); 11] = [
+            ("bids.sender", |b| b.meta.sender = 10),
+            ("bids.n_fires", |b| b.n_fires = MAX_BID_FIRES as u32 + 1),
+            ("bids.n_tasks", |b| b.n_tasks = 1),
+            ("bids.task.winner", |b| b.tasks[0].winner = 10),
+            ("bids.task.bid", |b| b.tasks[0].bid = f32::NAN),
+            ("bids.task.bid", |b| b.tasks[1].bid = 0.5),
+            ("bids.task.bid", |b| b.tasks[0].bid = -1.0),
+            ("bids.task.slot", |b| b.tasks[1].slot = 0),
+            ("bids.fire.state", |b| b.fires[1].slots = 1),
+            ("bids.fire.intensity", |b| b.fires[0].intensity = 2.0),
+            ("bids.fire.slots", |b| {
+                b.fires[0].slots = MAX_BID_SLOTS as u32 + 1;
+            }),
+        ];
+        for (field, edit) in edits {
+            let mut b = good_bids();
+            edit(&mut b);
+            let got = b.validate(&limits());
+            assert!(
+                matches!(got, Err(Rejection::OutOfRange { field: f } | Rejection::NonFinite { field: f }) if f == field),
+                "{field}: {got:?}"
+            );
+        }
+    }
+
     #[test]
     fn unknown_wire_codes_are_rejected_by_field() {
         let rejected = |field| Err(Rejection::OutOfRange { field });
@@ -1006,7 +1452,7 @@ mod tests {
         };
         assert_eq!(hello.validate(&limits()), Ok(()));
         let stranger = Presence {
-            role: PresenceRole(3),
+            role: PresenceRole(4), // 3 is the orchestrator (its bye ends a recording)
             ..hello
         };
         assert_eq!(stranger.validate(&limits()), rejected("presence.role"));
@@ -1041,5 +1487,60 @@ mod tests {
         s.fires[0].fire_type = 0;
         s.fires[0].intensity = 1.5;
         assert!(s.validate(&limits()).is_err());
+    }
+
+    /// Any bytes as a sample of any message type, against any run size: rejected or
+    /// accepted, never a panic, and an accepted one reads within its bounds.
+    fn check_any<T: Pod + Validate + std::fmt::Debug>(
+        bytes: &[u8],
+        robots: u32,
+        read: impl Fn(&T) -> bool,
+    ) {
+        let value: T = from_bytes(bytes);
+        if value.validate(&Limits { robots }).is_ok() {
+            assert!(read(&value), "{value:?}");
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: 256,
+            rng_algorithm: proptest::test_runner::RngAlgorithm::ChaCha,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0xb05),
+            failure_persistence: None,
+            ..proptest::prelude::ProptestConfig::default()
+        })]
+
+        #[test]
+        fn any_bytes_are_rejected_or_accepted_never_a_panic(
+            bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..6000),
+            schema_ok in proptest::prelude::any::<bool>(),
+            robots in 1u32..=MAX_ROBOTS as u32,
+        ) {
+            let mut bytes = bytes;
+            // Half the samples carry the right schema, so the checks past it are reached.
+            if schema_ok && bytes.len() >= 4 {
+                bytes[..4].copy_from_slice(&SCHEMA_VERSION.to_ne_bytes());
+            }
+            check_any::<WorldMap>(&bytes, robots, |m| {
+                m.walls().len() <= MAX_OBSTACLES && m.robots <= robots
+            });
+            check_any::<FrameHeader>(&bytes, robots, |h| h.robots <= robots);
+            check_any::<RobotSense>(&bytes, robots, |s| s.robot < robots);
+            check_any::<RobotReport>(&bytes, robots, |r| r.meta.sender < robots);
+            check_any::<ProblemHeader>(&bytes, robots, |h| h.epoch > 0 && h.n_robots <= robots);
+            check_any::<Candidate>(&bytes, robots, |c| c.robot < robots);
+            check_any::<AssignmentHeader>(&bytes, robots, |h| h.goals().len() <= MAX_GOALS);
+            check_any::<RobotOrder>(&bytes, robots, |o| o.goal == NONE || (o.goal as usize) < MAX_GOALS);
+            check_any::<AnalyzerStatus>(&bytes, robots, |_| true);
+            check_any::<Presence>(&bytes, robots, |p| p.role.is_known());
+            check_any::<BidsHeader>(&bytes, robots, |h| {
+                h.meta.sender < robots
+                    && h.fires().iter().map(|f| f.slots as usize).sum::<usize>() == h.tasks().len()
+            });
+            check_any::<crate::observe::TruthHeader>(&bytes, robots, |h| h.active_robots <= robots);
+            check_any::<crate::observe::FireTruth>(&bytes, robots, |f| f.intensity <= 1.0);
+            check_any::<crate::observe::RecorderStatus>(&bytes, robots, |r| r.live_port <= 65535);
+        }
     }
 }

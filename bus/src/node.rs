@@ -20,9 +20,12 @@ pub struct Bus {
 }
 
 impl Bus {
-    /// Joins the bus of the run described by `config` as a node called `name`.
+    /// Joins the bus of the run described by `config` as a node called `name`. The run's root
+    /// directory is made if it is not there, and must be a private directory of this user
+    /// ([`BusConfig::check_root`]).
     pub fn join(config: &BusConfig, name: &str) -> Result<Self, BusError> {
         let iceoryx = config.iceoryx()?;
+        config.check_root()?;
         let node_name =
             NodeName::new(name).map_err(|e| setup_err(format!("name node `{name}`"), e))?;
         let node = NodeBuilder::new()

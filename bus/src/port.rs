@@ -132,7 +132,8 @@ impl<T: MessageTopic> Publisher<T> {
         config: &BusConfig,
         sender: u32,
     ) -> Result<Self, BusError> {
-        let port = services::open_message::<T>(node, config)?
+        let shard = T::shard_of(sender, robots(config));
+        let port = services::open_message::<T>(node, config, shard)?
             .publisher_builder()
             .create()
             .map_err(|e| setup_err(format!("create publisher on `{}`", T::NAME), e))?;
@@ -257,11 +258,11 @@ impl<T: SliceTopic> SlicePublisher<T> {
     }
 }
 
-/// Receives fixed-size messages of topic `T`, validated. Its topic's doorbell wakes a
-/// [`crate::WaitSet`].
+/// Receives fixed-size messages of topic `T`, validated, from every shard of the topic. Its
+/// topic's doorbell wakes a [`crate::WaitSet`].
 #[derive(Debug)]
 pub struct Subscriber<T: MessageTopic> {
-    port: IoxSubscriber<ipc::Service, T::Msg, ()>,
+    ports: Vec<IoxSubscriber<ipc::Service, T::Msg, ()>>,
     listener: Listener<ipc::Service>,
     wake: WakeSource,
     limits: Limits,
@@ -271,13 +272,17 @@ pub struct Subscriber<T: MessageTopic> {
 
 impl<T: MessageTopic> Subscriber<T> {
     pub(crate) fn new(node: &Node<ipc::Service>, config: &BusConfig) -> Result<Self, BusError> {
-        let port = services::open_message::<T>(node, config)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| setup_err(format!("create subscriber on `{}`", T::NAME), e))?;
+        let ports = (0..T::shards(robots(config)))
+            .map(|shard| {
+                services::open_message::<T>(node, config, shard)?
+                    .subscriber_builder()
+                    .create()
+                    .map_err(|e| setup_err(format!("create subscriber on `{}`", T::NAME), e))
+            })
+            .collect::<Result<_, _>>()?;
         let listener = listener(node, config, T::NAME, T::limits(robots(config)))?;
         Ok(Self {
-            port,
+            ports,
             listener,
             wake: WakeSource::new(config, T::NAME)?,
             limits: config.limits(),
@@ -291,18 +296,20 @@ impl<T: MessageTopic> Subscriber<T> {
     pub fn drain(&self, mut accept: impl FnMut(T::Msg)) -> Result<usize, BusError> {
         self.wake.mark_seen();
         let mut n = 0;
-        while let Some(sample) = self.port.receive().map_err(|e| io_err("receive", e))? {
-            // A copy first: the check and the use then see the same bytes.
-            let msg = *sample.payload();
-            drop(sample);
-            match msg.validate(&self.limits) {
-                Ok(()) => {
-                    self.stats.add_dropped(self.gaps.observe(msg.meta()));
-                    self.stats.accept();
-                    accept(msg);
-                    n += 1;
+        for port in &self.ports {
+            while let Some(sample) = port.receive().map_err(|e| io_err("receive", e))? {
+                // A copy first: the check and the use then see the same bytes.
+                let msg = *sample.payload();
+                drop(sample);
+                match msg.validate(&self.limits) {
+                    Ok(()) => {
+                        self.stats.add_dropped(self.gaps.observe(msg.meta()));
+                        self.stats.accept();
+                        accept(msg);
+                        n += 1;
+                    }
+                    Err(why) => self.reject(why),
                 }
-                Err(why) => self.reject(why),
             }
         }
         Ok(n)
@@ -462,7 +469,7 @@ impl<T: MessageTopic> Wakeup for Subscriber<T> {
     }
 
     fn has_samples(&self) -> bool {
-        self.port.has_samples().unwrap_or(true)
+        self.ports.iter().any(|p| p.has_samples().unwrap_or(true))
     }
 
     fn wake_source(&self) -> &WakeSource {

@@ -11,8 +11,9 @@ use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe}
 use crate::config::{BusConfig, SPARE_PORTS};
 use crate::error::{BusError, setup_err};
 use crate::topics::{
-    AnalyzerStatusTopic, AssignmentTopic, EVENT_PEER_DIED, FrameTopic, MapTopic, MessageTopic,
-    PresenceTopic, ProblemTopic, ReportTopic, SliceTopic, TopicLimits,
+    AnalyzerStatusTopic, AssignmentTopic, BidsTopic, EVENT_PEER_DIED, FrameTopic, MapTopic,
+    MessageTopic, PresenceTopic, ProblemTopic, RecorderTopic, ReportTopic, SliceTopic, TopicLimits,
+    TruthTopic,
 };
 
 /// Keeps a run's services alive while the creating process runs (iceoryx2 removes a service
@@ -44,6 +45,9 @@ pub(crate) fn create_all(
     handles.slice::<AssignmentTopic>(node, config)?;
     handles.message::<AnalyzerStatusTopic>(node, config)?;
     handles.message::<PresenceTopic>(node, config)?;
+    handles.slice::<TruthTopic>(node, config)?;
+    handles.message::<RecorderTopic>(node, config)?;
+    handles.slice::<BidsTopic>(node, config)?;
     Ok(handles)
 }
 
@@ -54,8 +58,10 @@ impl ServiceHandles {
         node: &Node<ipc::Service>,
         config: &BusConfig,
     ) -> Result<(), BusError> {
-        self.handles
-            .push(Box::new(open_message::<T>(node, config)?));
+        for shard in 0..T::shards(robots(config)) {
+            self.handles
+                .push(Box::new(open_message::<T>(node, config, shard)?));
+        }
         let limits = T::limits(robots(config));
         self.handles
             .push(Box::new(open_event(node, config, T::NAME, limits)?));
@@ -95,15 +101,21 @@ pub(crate) type SliceService<T> = publish_subscribe::PortFactory<
     <T as SliceTopic>::Header,
 >;
 
+/// Shard `shard` of topic `T`: shard 0 has the topic's name, shard `k` the name and `-k`.
 pub(crate) fn open_message<T: MessageTopic>(
     node: &Node<ipc::Service>,
     config: &BusConfig,
+    shard: usize,
 ) -> Result<MessageService<T>, BusError> {
-    let name = service_name(config, T::NAME)?;
+    let name = if shard == 0 {
+        service_name(config, T::NAME)?
+    } else {
+        service_name(config, &format!("{}-{shard}", T::NAME))?
+    };
     let limits = T::limits(robots(config));
     node.service_builder(&name)
         .publish_subscribe::<T::Msg>()
-        .max_publishers(limits.publishers)
+        .max_publishers(T::shard_publishers(robots(config)))
         .max_subscribers(limits.subscribers)
         .max_nodes(robots(config) + SPARE_PORTS)
         .subscriber_max_buffer_size(limits.buffer)

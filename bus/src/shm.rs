@@ -1,9 +1,7 @@
 //! Shared-memory files mapped read-write by several processes: the doorbell pages of a run,
 //! and any other page of atomics a tool needs (the bus benchmark's board).
 
-use std::fs::OpenOptions;
 use std::os::fd::AsRawFd;
-use std::os::unix::fs::OpenOptionsExt;
 use std::path::Path;
 use std::ptr::NonNull;
 use std::sync::atomic::AtomicU32;
@@ -25,7 +23,9 @@ pub unsafe trait SharedWords {}
 
 /// A file mapped read-write and shared; created (zero-filled) if it does not exist, and kept
 /// if it does, so processes that open it at once need no handshake. Unmapped on drop; the
-/// file itself stays until someone removes it.
+/// file itself stays until someone removes it. `/dev/shm` is writable by every user, so the
+/// file is created exclusively, never through a link, and an existing one is used only if it
+/// is a plain file of this user that nobody else may open ([`crate::run_files::open_shared`]).
 pub struct SharedFile<T: SharedWords> {
     words: NonNull<T>,
     len: usize,
@@ -46,15 +46,11 @@ unsafe impl<T: SharedWords> Sync for SharedFile<T> {}
 
 impl<T: SharedWords> SharedFile<T> {
     /// Opens or creates `path` (mode 0600), at least one `T` long in whole pages, and maps it.
+    /// A link, a file of another user or one that others may open is refused (the error says
+    /// which).
     pub fn open(path: &Path) -> std::io::Result<Self> {
         let len = std::mem::size_of::<T>().max(1).next_multiple_of(PAGE);
-        let file = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .mode(0o600)
-            .open(path)?;
+        let file = crate::run_files::open_shared(path)?;
         // Growing a new file zero-fills it; a file that exists keeps its words.
         if file.metadata()?.len() < len as u64 {
             file.set_len(len as u64)?;

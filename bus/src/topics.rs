@@ -8,9 +8,13 @@ use std::fmt::Debug;
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::config::SPARE_PORTS;
 use crate::messages::*;
+use crate::observe::{FireTruth, MAX_TRUTH_FIRES, RecorderStatus, TruthHeader};
 use crate::validate::{Limits, Rejection, Validate};
+
+/// Ports beyond one per robot that any service may need: orchestrator, analyzer, planner,
+/// restarted instances of them, and tools attached for inspection.
+pub const SPARE_PORTS: usize = 8;
 
 /// Event id a notifier sends when it has published a sample.
 pub const EVENT_SAMPLE: usize = 0;
@@ -40,7 +44,10 @@ message!(
     ProblemHeader,
     AssignmentHeader,
     AnalyzerStatus,
-    Presence
+    Presence,
+    TruthHeader,
+    RecorderStatus,
+    BidsHeader
 );
 
 /// Queue and port limits of one topic, for a swarm of a given size.
@@ -62,8 +69,36 @@ pub trait MessageTopic: 'static {
     const NAME: &'static str;
     /// The message.
     type Msg: Message;
-    /// Limits for a run of `robots` robots.
+    /// Limits of the topic for a run of `robots` robots: its publishers are the notifiers of
+    /// its one event service; each data service (shard) holds [`MessageTopic::shard_publishers`].
     fn limits(robots: usize) -> TopicLimits;
+    /// Publishers of one of the topic's data services (shards).
+    fn shard_publishers(robots: usize) -> usize {
+        Self::limits(robots).publishers
+    }
+    /// Services the topic is spread over (its shards) in a run of `robots` robots. A sender
+    /// publishes on one ([`MessageTopic::shard_of`]); a subscriber reads them all and sleeps
+    /// on the topic's one doorbell.
+    fn shards(_robots: usize) -> usize {
+        1
+    }
+    /// The shard that `sender` publishes on.
+    fn shard_of(_sender: u32, _robots: usize) -> usize {
+        0
+    }
+}
+
+/// Robots whose reports share one service. iceoryx2 0.10 walks a subscriber's connections
+/// from the first on every `receive`, so draining one sample from each of `n` publishers of a
+/// service costs `n²/2` looks; with 1000 robots on one service that was most of the
+/// orchestrator's and the Analyzer's CPU time per tick. In shards of this many it is
+/// `n · 16`.
+pub const REPORT_SHARD: usize = 32;
+
+/// Publishers that any one service of a run of `robots` robots may have: what a subscriber's
+/// buffer of connections to publishers that left with samples still queued must hold.
+pub fn max_publishers_per_service(robots: usize) -> usize {
+    robots.min(REPORT_SHARD) + SPARE_PORTS
 }
 
 /// A topic whose samples are a header plus a slice of entries (sized per run).
@@ -130,8 +165,9 @@ impl SliceTopic for FrameTopic {
     }
 }
 
-/// Robot reports: a publisher per robot, read by the orchestrator (and the analyzer). Buffer 4
-/// covers hello, one tick and bye in flight per robot.
+/// Robot reports: a publisher per robot, read by the orchestrator (and the analyzer), in
+/// shards of [`REPORT_SHARD`] robots (robot `i` on shard `i / REPORT_SHARD`; other senders on
+/// the last). Buffer 4 covers hello, one tick and bye in flight per robot.
 #[derive(Debug)]
 pub struct ReportTopic;
 impl MessageTopic for ReportTopic {
@@ -144,6 +180,15 @@ impl MessageTopic for ReportTopic {
             buffer: 4,
             history: 0,
         }
+    }
+    fn shard_publishers(robots: usize) -> usize {
+        max_publishers_per_service(robots)
+    }
+    fn shards(robots: usize) -> usize {
+        robots.div_ceil(REPORT_SHARD).max(1)
+    }
+    fn shard_of(sender: u32, robots: usize) -> usize {
+        (sender as usize / REPORT_SHARD).min(Self::shards(robots) - 1)
     }
 }
 
@@ -233,6 +278,85 @@ pub struct PresenceTopic;
 impl MessageTopic for PresenceTopic {
     const NAME: &'static str = "presence";
     type Msg = Presence;
+    fn limits(_robots: usize) -> TopicLimits {
+        TopicLimits {
+            publishers: SPARE_PORTS,
+            subscribers: 4,
+            buffer: 4,
+            history: 0,
+        }
+    }
+}
+
+/// The world's truth at the start of every tick, for observers: orchestrator → recorder, only
+/// when the run is recorded or watched. Buffer 4: the recorder takes it with the frame of the
+/// same tick, or with the next one.
+#[derive(Debug)]
+pub struct TruthTopic;
+impl SliceTopic for TruthTopic {
+    const NAME: &'static str = "truth";
+    type Header = TruthHeader;
+    type Entry = FireTruth;
+    fn limits(_robots: usize) -> TopicLimits {
+        TopicLimits {
+            publishers: SPARE_PORTS,
+            subscribers: 4,
+            buffer: 4,
+            history: 0,
+        }
+    }
+    fn max_entries(_robots: usize) -> usize {
+        MAX_TRUTH_FIRES
+    }
+    fn check_len(header: &TruthHeader, len: usize, _limits: &Limits) -> Result<(), Rejection> {
+        if len <= MAX_TRUTH_FIRES && len <= header.burning as usize {
+            Ok(())
+        } else {
+            Err(Rejection::OutOfRange {
+                field: "truth.fires",
+            })
+        }
+    }
+}
+
+/// CBBA bids: every robot publishes its state after each consensus round and reads its
+/// neighbours' (all-to-all; a robot skips the senders out of its communication range without
+/// reading them). Buffer 3: the round a robot consumes, a fast neighbour's next one, and one
+/// spare.
+#[derive(Debug)]
+pub struct BidsTopic;
+impl SliceTopic for BidsTopic {
+    const NAME: &'static str = "bids";
+    type Header = BidsHeader;
+    type Entry = BidStamp;
+    fn limits(robots: usize) -> TopicLimits {
+        TopicLimits {
+            publishers: robots + SPARE_PORTS,
+            subscribers: robots + SPARE_PORTS,
+            buffer: 3,
+            history: 0,
+        }
+    }
+    fn max_entries(robots: usize) -> usize {
+        robots
+    }
+    fn check_len(_header: &BidsHeader, len: usize, limits: &Limits) -> Result<(), Rejection> {
+        if len == limits.robots as usize {
+            Ok(())
+        } else {
+            Err(Rejection::OutOfRange {
+                field: "bids.stamps",
+            })
+        }
+    }
+}
+
+/// The recorder's answer to every frame, and its final account: recorder → orchestrator.
+#[derive(Debug)]
+pub struct RecorderTopic;
+impl MessageTopic for RecorderTopic {
+    const NAME: &'static str = "recorder";
+    type Msg = RecorderStatus;
     fn limits(_robots: usize) -> TopicLimits {
         TopicLimits {
             publishers: SPARE_PORTS,

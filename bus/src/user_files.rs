@@ -4,7 +4,6 @@
 //! writable before the work starts, so that no result is lost at its end. Shared by the
 //! orchestrator and the planner, which both take such files.
 
-use std::io::Read;
 use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
 use std::path::Path;
 
@@ -47,9 +46,15 @@ fn kind(file_type: std::fs::FileType) -> &'static str {
 }
 
 /// Reads the regular file at `path` (symlinks followed) as UTF-8 text of at most `cap` bytes.
+pub fn read_text(path: &Path, cap: u64) -> Result<String, InputError> {
+    let bytes = read_bytes(path, cap)?;
+    String::from_utf8(bytes).map_err(|e| InputError::NotText(e.utf8_error().valid_up_to()))
+}
+
+/// Reads the regular file at `path` (symlinks followed), at most `cap` bytes of it.
 /// Opened non-blocking, so a FIFO swapped in after the check cannot hang the reader; at most
 /// `cap + 1` bytes are ever read, so a file that grows is refused too.
-pub fn read_text(path: &Path, cap: u64) -> Result<String, InputError> {
+pub fn read_bytes(path: &Path, cap: u64) -> Result<Vec<u8>, InputError> {
     let file = std::fs::OpenOptions::new()
         .read(true)
         .custom_flags(libc::O_NONBLOCK)
@@ -58,21 +63,7 @@ pub fn read_text(path: &Path, cap: u64) -> Result<String, InputError> {
     if !meta.file_type().is_file() {
         return Err(InputError::NotAFile(kind(meta.file_type())));
     }
-    if meta.len() > cap {
-        return Err(InputError::TooLarge {
-            size: meta.len(),
-            cap,
-        });
-    }
-    let mut bytes = Vec::new();
-    file.take(cap.saturating_add(1)).read_to_end(&mut bytes)?;
-    if bytes.len() as u64 > cap {
-        return Err(InputError::TooLarge {
-            size: bytes.len() as u64,
-            cap,
-        });
-    }
-    String::from_utf8(bytes).map_err(|e| InputError::NotText(e.utf8_error().valid_up_to()))
+    crate::run_files::read_capped(file, cap)?.map_err(|size| InputError::TooLarge { size, cap })
 }
 
 /// Why an output directory or file cannot be written.
@@ -117,11 +108,7 @@ pub fn prepare_file(file: &Path) -> Result<(), OutputError> {
     if file.is_dir() {
         return Err(OutputError::IsADirectory);
     }
-    let dir = match file.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    prepare_dir(dir)?;
+    prepare_dir(crate::run_files::parent_dir(file))?;
     if file.exists() {
         std::fs::OpenOptions::new()
             .append(true)

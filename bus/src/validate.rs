@@ -37,6 +37,13 @@ pub enum Rejection {
         /// Which field.
         field: &'static str,
     },
+    /// A sample stamped with an epoch or tick far beyond the newest tick the receiver has
+    /// seen: the run cannot have got there, and adopting it would hide every real sample
+    /// that follows.
+    Ahead {
+        /// Which field.
+        field: &'static str,
+    },
 }
 
 impl fmt::Display for Rejection {
@@ -46,6 +53,9 @@ impl fmt::Display for Rejection {
             Rejection::NonFinite { field } => write!(f, "field `{field}` is not a finite number"),
             Rejection::OutOfRange { field } => write!(f, "field `{field}` is out of range"),
             Rejection::Stale { field } => write!(f, "field `{field}` is older than accepted data"),
+            Rejection::Ahead { field } => {
+                write!(f, "field `{field}` is far beyond the run's current tick")
+            }
         }
     }
 }
@@ -81,6 +91,22 @@ pub fn check_index(field: &'static str, value: u32, len: usize) -> Result<(), Re
         Ok(())
     } else {
         Err(Rejection::OutOfRange { field })
+    }
+}
+
+/// How far beyond the newest tick a receiver has seen a sample's tick or epoch may lie. The
+/// Analyzer plans at most once per tick (one more epoch per restart), and a receiver lags the
+/// clock by a tick or two (by more only while stopped, when it is counted lost): a real
+/// sample stays far inside this.
+pub const FAR_AHEAD: u64 = 1_000;
+
+/// `value` (a tick or an epoch) is not far beyond `newest`, the newest tick the receiver has
+/// seen ([`FAR_AHEAD`]).
+pub fn check_not_ahead(field: &'static str, value: u64, newest: u64) -> Result<(), Rejection> {
+    if value <= newest.saturating_add(FAR_AHEAD) {
+        Ok(())
+    } else {
+        Err(Rejection::Ahead { field })
     }
 }
 
@@ -120,5 +146,34 @@ impl ReceiveStats {
     }
     pub(crate) fn add_dropped(&self, n: u64) {
         self.dropped.set(self.dropped.get() + n);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tick_or_epoch_far_ahead_is_rejected_and_a_near_one_taken() {
+        assert_eq!(check_not_ahead("t", 0, 0), Ok(()));
+        assert_eq!(check_not_ahead("t", FAR_AHEAD + 5, 5), Ok(()));
+        assert_eq!(
+            check_not_ahead("t", FAR_AHEAD + 6, 5),
+            Err(Rejection::Ahead { field: "t" })
+        );
+        assert_eq!(
+            check_not_ahead("t", u64::MAX, 7),
+            Err(Rejection::Ahead { field: "t" })
+        );
+        // No overflow near the top of the range.
+        assert_eq!(check_not_ahead("t", u64::MAX, u64::MAX - 1), Ok(()));
+        let why = Rejection::Ahead {
+            field: "assignment.epoch",
+        }
+        .to_string();
+        assert!(
+            why.contains("assignment.epoch") && why.contains("far beyond"),
+            "{why}"
+        );
     }
 }

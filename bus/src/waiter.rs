@@ -127,6 +127,8 @@ pub enum WakeMode {
 #[derive(Debug)]
 pub struct WaitSet {
     mode: WakeMode,
+    /// Whether this set reports termination requests (and so consumes them).
+    terminations: bool,
 }
 
 impl WaitSet {
@@ -139,7 +141,20 @@ impl WaitSet {
     /// A new, empty wait set that waits as `mode` says.
     pub fn with_mode(mode: WakeMode) -> Result<Self, BusError> {
         termination::install();
-        Ok(Self { mode })
+        Ok(Self {
+            mode,
+            terminations: true,
+        })
+    }
+
+    /// A sleeping set for a helper thread: it never reports [`Wake::Terminate`], so the
+    /// process's main wait, which would otherwise race it for the request, still sees it.
+    pub fn for_helper() -> Result<Self, BusError> {
+        termination::install();
+        Ok(Self {
+            mode: WakeMode::Blocking,
+            terminations: false,
+        })
     }
 
     /// How this set waits.
@@ -235,7 +250,7 @@ impl Waiter<'_, '_> {
             // The signal word first: a request that lands after the check changes it, and
             // the sleep below then does not begin.
             let signal_seen = termination::word().load(std::sync::atomic::Ordering::SeqCst);
-            if termination::take() {
+            if self.set.terminations && termination::take() {
                 return Ok(Wake::Terminate);
             }
             if let Some(wake) = self.take_ready(rings)? {
@@ -272,7 +287,7 @@ impl Waiter<'_, '_> {
     /// [`WakeSource::mark_seen`]); signals and the run's alarm between rounds of polling.
     fn poll(&self, deadline: Option<Instant>) -> Result<Wake, BusError> {
         loop {
-            if termination::take() {
+            if self.set.terminations && termination::take() {
                 return Ok(Wake::Terminate);
             }
             let (sources, peer_died) = self.take_alarm()?;

@@ -7,7 +7,8 @@
 
 /// Defines a wire enum: `#[repr(transparent)]` over `u32` (the layout of the field it
 /// replaces), one constant per known value, `is_known` for validation,
-/// a `Debug` that prints the constant's name, and `ZeroCopySend` by hand (iceoryx2's derive
+/// a `Debug` that prints the constant's name, `Pod` (it crosses hosts as its bytes, see
+/// `messages`), and `ZeroCopySend` by hand (iceoryx2's derive
 /// accepts only `#[repr(C)]`).
 macro_rules! wire_enum {
     (
@@ -20,7 +21,11 @@ macro_rules! wire_enum {
         ///
         /// A `u32` on the wire; a receiver rejects a value that is none of the constants.
         #[repr(transparent)]
-        #[derive(Clone, Copy, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+        #[derive(
+            Clone, Copy, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+            bytemuck::Pod, bytemuck::Zeroable,
+            schemars::JsonSchema,
+        )]
         #[serde(transparent)]
         pub struct $name(pub u32);
 

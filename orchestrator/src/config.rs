@@ -2,11 +2,44 @@
 //! settings. Its own module so that the run (`run`) and its clock (`lockstep`) both read it
 //! without depending on each other.
 
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
 use crate::faults::{FaultPlan, Restart};
 use crate::scenario::{Capacity, Scenario};
+
+/// Upper bounds of the command-line values (and of a recording's options, which are the same), chosen so that every `Duration` and `Instant`
+/// built from them fits (`Instant + Duration` panics on overflow) and no count overflows.
+pub mod limits {
+    /// `--tick-timeout-ms`: an hour.
+    pub const TICK_TIMEOUT_MS: u64 = 3_600_000;
+    /// `--startup-timeout-s`: an hour.
+    pub const STARTUP_TIMEOUT_S: u64 = 3600;
+    /// `--planner-iterations`.
+    pub const PLANNER_ITERATIONS: u64 = 1_000_000;
+    /// `--max-restarts`.
+    pub const MAX_RESTARTS: u32 = 1000;
+    /// `--restart-backoff-ms`: a minute (doubled up to 2^16 times: under 50 days).
+    pub const RESTART_BACKOFF_MS: u64 = 60_000;
+    /// `--seeds`.
+    pub const SEEDS: u32 = 1000;
+    /// `--per-kind`.
+    pub const PER_KIND: u32 = 100;
+    /// `bench-scale --rounds`.
+    pub const ROUNDS: u32 = 100;
+    /// `bench-scale --sizes`: sizes per benchmark.
+    pub const SIZES: usize = 16;
+    /// `bench-bus --samples`: round trips per payload.
+    pub const BENCH_SAMPLES: u64 = 10_000_000;
+    /// `bench-record --pairs`: each pair is two whole runs.
+    pub const BENCH_PAIRS: u32 = 100;
+    /// `--comm-range`: a thousand kilometres, far beyond any arena.
+    pub const COMM_RANGE_M: f64 = 1e6;
+    /// The largest recording `replay` reads (it holds the file and its messages in memory):
+    /// 2 GiB, about forty times the default run's.
+    pub const RECORDING_BYTES: u64 = 2 << 30;
+}
 
 /// How the clock advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -38,6 +71,9 @@ pub enum PlannerChoice {
     Greedy,
     /// No planner: every robot takes the nearest fire it has detected itself.
     Nearest,
+    /// No Analyzer and no planner: the robots allocate among themselves with CBBA (a
+    /// consensus round per tick over the bus's `bids` topic).
+    Cbba,
 }
 
 impl PlannerChoice {
@@ -48,12 +84,31 @@ impl PlannerChoice {
             PlannerChoice::FipsNomem => "fips-nomem",
             PlannerChoice::Greedy => "greedy",
             PlannerChoice::Nearest => "nearest",
+            PlannerChoice::Cbba => "cbba",
         }
     }
 
-    pub(crate) fn has_planner(self) -> bool {
-        self != PlannerChoice::Nearest
+    /// A planner process allocates.
+    pub fn has_planner(self) -> bool {
+        !matches!(self, PlannerChoice::Nearest | PlannerChoice::Cbba)
     }
+
+    /// The run has an Analyzer process (every policy but CBBA, where the robots keep their own
+    /// goal lists and estimates).
+    pub fn has_analyzer(self) -> bool {
+        self != PlannerChoice::Cbba
+    }
+}
+
+/// How the robot processes are scheduled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RobotScheduling {
+    /// `SCHED_BATCH`: a robot woken by a frame does not preempt the process that runs (the
+    /// orchestrator still waking the other robots, the Analyzer, the planner); it runs when a
+    /// CPU is free or the running one's slice is over.
+    Batch,
+    /// `SCHED_OTHER`, like every other process: each woken robot may preempt its waker.
+    Normal,
 }
 
 /// What the bus can carry: scenarios beyond it are refused before anything starts.
@@ -92,4 +147,66 @@ pub struct RunConfig {
     pub faults: FaultPlan,
     /// When a dead Analyzer or planner is started again.
     pub restart: Restart,
+    /// Robots on other hosts (`--listen`, `--remote`, `--secret-file`).
+    pub remote: Option<crate::remote::RemoteConfig>,
+    /// How the robot processes are scheduled.
+    pub robot_scheduling: RobotScheduling,
+    /// Record the run into this MCAP file (`run --record`).
+    pub record: Option<PathBuf>,
+    /// Serve the live view on this address (`run --live`).
+    pub live: Option<SocketAddr>,
+    /// How the robots run CBBA (with `--planner cbba`).
+    pub cbba: CbbaOptions,
+}
+
+impl RunConfig {
+    /// True if a recorder process observes the run (it records or serves the live view).
+    pub fn observed(&self) -> bool {
+        self.record.is_some() || self.live.is_some()
+    }
+}
+
+/// How the robots run CBBA.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CbbaOptions {
+    /// Robots farther apart than this hear nothing from each other, metres; `None`: all hear
+    /// all.
+    pub comm_range: Option<f64>,
+    /// Whose suppression outcomes a robot's quality estimate learns from.
+    pub learning: CbbaLearning,
+}
+
+impl CbbaOptions {
+    /// `range` if it is a distance in (0, [`limits::COMM_RANGE_M`]] metres: the bound of
+    /// `--comm-range` and of a recording's `comm_range` alike.
+    pub fn check_comm_range(range: f64) -> Result<f64, String> {
+        if range > 0.0 && range <= limits::COMM_RANGE_M {
+            Ok(range)
+        } else {
+            Err(format!(
+                "{range} is not a distance in (0, {}] metres",
+                limits::COMM_RANGE_M
+            ))
+        }
+    }
+}
+
+/// Whose suppression outcomes a CBBA robot learns its quality from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum CbbaLearning {
+    /// Its own (the default).
+    #[default]
+    Own,
+    /// Its own and those of the robots of its type it hears directly.
+    Kind,
+}
+
+impl CbbaLearning {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            CbbaLearning::Own => "own",
+            CbbaLearning::Kind => "kind",
+        }
+    }
 }

@@ -36,6 +36,12 @@ pub enum RunError {
     /// The scenario does not make a usable Analyzer configuration.
     #[error("analyzer configuration from the scenario: {0}")]
     AnalyzerConfig(String),
+    /// The remote part of the run could not be set up.
+    #[error(transparent)]
+    Remote(#[from] crate::remote::RemoteError),
+    /// A host (or a robot on one) was lost before the clock started.
+    #[error("before the clock started: {0}")]
+    LostAtStartup(String),
     /// A figure could not be rendered.
     #[error("cannot render {what}: {reason}")]
     Render {

@@ -24,6 +24,8 @@ pub enum FaultSignal {
     Term,
     /// SIGSTOP: the process hangs until SIGCONT.
     Stop,
+    /// Not injected: a host found lost (its link closed or its lease ran out).
+    Lost,
 }
 
 impl FaultSignal {
@@ -33,6 +35,8 @@ impl FaultSignal {
             FaultSignal::Kill => libc::SIGKILL,
             FaultSignal::Term => libc::SIGTERM,
             FaultSignal::Stop => libc::SIGSTOP,
+            // Nothing is sent for a loss; signal 0 only probes.
+            FaultSignal::Lost => 0,
         }
     }
 }
@@ -43,6 +47,7 @@ impl fmt::Display for FaultSignal {
             FaultSignal::Kill => "KILL",
             FaultSignal::Term => "TERM",
             FaultSignal::Stop => "STOP",
+            FaultSignal::Lost => "LOST",
         })
     }
 }
@@ -50,7 +55,7 @@ impl fmt::Display for FaultSignal {
 /// A command-line fault or resume that does not parse.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "`{given}`: {reason} (expected TARGET@TICK[:SIGNAL], TARGET = robot:<id> | analyzer | planner | orchestrator, SIGNAL = KILL | TERM | STOP)"
+    "`{given}`: {reason} (expected TARGET@TICK[:SIGNAL], TARGET = robot:<id> | analyzer | planner | recorder | orchestrator, SIGNAL = KILL | TERM | STOP)"
 )]
 pub struct FaultParseError {
     /// What was given.
@@ -63,6 +68,7 @@ fn parse_target(text: &str) -> Result<Role, String> {
     match text {
         "analyzer" => Ok(Role::Analyzer),
         "planner" => Ok(Role::Planner),
+        "recorder" => Ok(Role::Recorder),
         "orchestrator" => Ok(Role::Orchestrator),
         _ => match text.strip_prefix("robot:") {
             Some(id) => id
@@ -113,6 +119,13 @@ impl FromStr for Fault {
     }
 }
 
+/// The command-line form (`robot:3@100:KILL`), which parses back to the same fault.
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}@{}:{}", self.target, self.tick, self.signal)
+    }
+}
+
 /// SIGCONT to `target` at the start of `tick`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Resume {
@@ -136,6 +149,13 @@ impl FromStr for Resume {
                 .parse()
                 .map_err(|_| err(format!("tick `{tick}` is not a number")))?,
         })
+    }
+}
+
+/// The command-line form (`robot:3@120`).
+impl fmt::Display for Resume {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}@{}", self.target, self.tick)
     }
 }
 
@@ -185,8 +205,28 @@ pub enum Corruption {
     Assignment,
     /// A well-formed assignment of an epoch older than the one in force.
     StaleAssignment,
+    /// A well-formed assignment of an epoch far beyond the run's clock.
+    FutureAssignment,
+    /// A well-formed problem of an epoch far beyond the run's clock.
+    FutureProblem,
+    /// A well-formed assignment of the next epoch whose orders name a goal it does not
+    /// carry (its goal count does not match the orders).
+    MismatchedAssignment,
     /// A robot report with a NaN velocity.
     Report,
+}
+
+impl Corruption {
+    /// The command-line names, both ways.
+    const NAMES: [(&'static str, Corruption); 7] = [
+        ("problem", Corruption::Problem),
+        ("assignment", Corruption::Assignment),
+        ("stale-assignment", Corruption::StaleAssignment),
+        ("future-assignment", Corruption::FutureAssignment),
+        ("mismatched-assignment", Corruption::MismatchedAssignment),
+        ("future-problem", Corruption::FutureProblem),
+        ("report", Corruption::Report),
+    ];
 }
 
 /// `--corrupt KIND@TICK`.
@@ -206,23 +246,31 @@ impl FromStr for Corrupt {
             reason,
         };
         let (kind, tick) = s.split_once('@').ok_or_else(|| err("no `@TICK`".into()))?;
-        let kind = match kind {
-            "problem" => Corruption::Problem,
-            "assignment" => Corruption::Assignment,
-            "stale-assignment" => Corruption::StaleAssignment,
-            "report" => Corruption::Report,
-            other => {
-                return Err(err(format!(
-                    "unknown sample `{other}` (problem, assignment, stale-assignment, report)"
-                )));
-            }
-        };
+        let kind = Corruption::NAMES
+            .iter()
+            .find(|(name, _)| *name == kind)
+            .map(|&(_, k)| k)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Corruption::NAMES.iter().map(|(n, _)| *n).collect();
+                err(format!("unknown sample `{kind}` ({})", names.join(", ")))
+            })?;
         Ok(Corrupt {
             kind,
             tick: tick
                 .parse()
                 .map_err(|_| err(format!("tick `{tick}` is not a number")))?,
         })
+    }
+}
+
+/// The command-line form (`stale-assignment@40`).
+impl fmt::Display for Corrupt {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let kind = Corruption::NAMES
+            .iter()
+            .find(|(_, k)| *k == self.kind)
+            .map_or("?", |(name, _)| name);
+        write!(f, "{kind}@{}", self.tick)
     }
 }
 
@@ -276,14 +324,27 @@ impl FaultPlan {
         self
     }
 
-    /// Checks targets against the run: robot ids exist, a planner exists if one is targeted.
-    pub fn check(&self, robots: u32, has_planner: bool) -> Result<(), String> {
-        let targets = self
-            .faults
+    /// Every process a fault or a resume names.
+    fn targets(&self) -> impl Iterator<Item = Role> + '_ {
+        self.faults
             .iter()
             .map(|f| f.target)
-            .chain(self.resumes.iter().map(|r| r.target));
-        for t in targets {
+            .chain(self.resumes.iter().map(|r| r.target))
+    }
+
+    /// No fault names the Analyzer when the run has none (`--planner cbba`).
+    pub fn check_analyzer(&self, has_analyzer: bool) -> Result<(), String> {
+        for t in self.targets() {
+            if t == Role::Analyzer && !has_analyzer {
+                return Err("analyzer targeted, but the run has none (--planner cbba)".into());
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks targets against the run: robot ids exist, a planner exists if one is targeted.
+    pub fn check(&self, robots: u32, has_planner: bool) -> Result<(), String> {
+        for t in self.targets() {
             match t {
                 Role::Robot(id) if id >= robots => {
                     return Err(format!(
@@ -291,7 +352,9 @@ impl FaultPlan {
                     ));
                 }
                 Role::Planner if !has_planner => {
-                    return Err("planner targeted, but the run has none (--planner nearest)".into());
+                    return Err(
+                        "planner targeted, but the run has none (--planner nearest or cbba)".into(),
+                    );
                 }
                 _ => {}
             }
@@ -307,8 +370,10 @@ pub struct RunShape {
     pub ticks: u32,
     /// Robots of the run.
     pub robots: u32,
-    /// Whether a planner process runs (not with `--planner nearest`).
+    /// Whether a planner process runs (not with `--planner nearest` or `cbba`).
     pub has_planner: bool,
+    /// Whether an Analyzer process runs (not with `--planner cbba`).
+    pub has_analyzer: bool,
 }
 
 impl FaultPlan {
@@ -319,6 +384,7 @@ impl FaultPlan {
     /// a corrupt problem has a planner to receive it. The error names the option.
     pub fn check_run(&self, run: RunShape) -> Result<(), String> {
         self.check(run.robots, run.has_planner)
+            .and_then(|()| self.check_analyzer(run.has_analyzer))
             .map_err(|e| format!("--kill/--resume: {e}"))?;
         let past = |what: &str, given: String, tick: u32| {
             format!(
@@ -393,6 +459,9 @@ impl Corruption {
             Corruption::Problem => "problem",
             Corruption::Assignment => "assignment",
             Corruption::StaleAssignment => "stale-assignment",
+            Corruption::FutureAssignment => "future-assignment",
+            Corruption::FutureProblem => "future-problem",
+            Corruption::MismatchedAssignment => "mismatched-assignment",
             Corruption::Report => "report",
         }
     }
@@ -539,6 +608,7 @@ mod tests {
             ticks: 50,
             robots: 4,
             has_planner: true,
+            has_analyzer: true,
         };
         let refused = |p: FaultPlan, needle: &str| {
             let e = p.check_run(run).unwrap_err();
@@ -577,6 +647,13 @@ mod tests {
             .check_run(no_planner)
             .unwrap_err();
         assert!(e.contains("only the planner reads problems"), "{e}");
+        let cbba = RunShape {
+            has_planner: false,
+            has_analyzer: false,
+            ..run
+        };
+        let e = plan(&["analyzer@3"], &[], &[]).check_run(cbba).unwrap_err();
+        assert!(e.contains("analyzer targeted, but the run has none"), "{e}");
         // What can fire passes: a stop and its resume, a restartable process killed twice.
         let ok = plan(
             &[
@@ -621,7 +698,7 @@ mod tests {
                 }
             }
             let plan = FaultPlan { faults, resumes, corruptions };
-            if plan.check_run(RunShape { ticks, robots, has_planner }).is_ok() {
+            if plan.check_run(RunShape { ticks, robots, has_planner, has_analyzer: true }).is_ok() {
                 proptest::prop_assert!(plan.faults.iter().all(|f| f.tick < ticks));
                 proptest::prop_assert!(plan.resumes.iter().all(|r| r.tick < ticks));
                 proptest::prop_assert!(plan.corruptions.iter().all(|c| c.tick < ticks));

@@ -4,13 +4,22 @@
 
 pub mod bench;
 pub mod config;
+pub mod consensus;
 pub mod error;
 pub mod faults;
+pub mod host;
 pub mod lockstep;
+pub mod page;
+pub mod plot;
+pub mod recording;
+pub mod remote;
 pub mod render;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod scenario;
 pub mod swarm;
+pub mod trace;
+pub mod usage;
 pub mod wire;
 pub mod world;

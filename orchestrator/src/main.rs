@@ -9,7 +9,9 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 use orchestrator::bench::compare::{CompareConfig, Contender};
-use orchestrator::config::{ClockMode, PlannerChoice, RunConfig};
+use orchestrator::config::{
+    CbbaLearning, CbbaOptions, ClockMode, PlannerChoice, RobotScheduling, RunConfig, limits,
+};
 use orchestrator::faults::{Corrupt, Fault, FaultPlan, Restart, RestartPolicy, Resume, RunShape};
 use orchestrator::scenario::{MAX_TICKS, Scenario};
 
@@ -23,27 +25,6 @@ fn bad(reason: impl Display) -> anyhow::Error {
     BadInput(reason.to_string()).into()
 }
 
-/// Upper bounds of the command-line values, chosen so that every `Duration` and `Instant`
-/// built from them fits (`Instant + Duration` panics on overflow) and no count overflows.
-mod limits {
-    /// `--tick-timeout-ms`: an hour.
-    pub const TICK_TIMEOUT_MS: u64 = 3_600_000;
-    /// `--startup-timeout-s`: an hour.
-    pub const STARTUP_TIMEOUT_S: u64 = 3600;
-    /// `--planner-iterations`.
-    pub const PLANNER_ITERATIONS: u64 = 1_000_000;
-    /// `--max-restarts`.
-    pub const MAX_RESTARTS: u32 = 1000;
-    /// `--restart-backoff-ms`: a minute (doubled up to 2^16 times: under 50 days).
-    pub const RESTART_BACKOFF_MS: u64 = 60_000;
-    /// `--seeds`.
-    pub const SEEDS: u32 = 1000;
-    /// `--per-kind`.
-    pub const PER_KIND: u32 = 100;
-    /// `bench-bus --samples`: round trips per payload.
-    pub const BENCH_SAMPLES: u64 = 10_000_000;
-}
-
 /// A fraction in [0, 1] (`--chaos`).
 fn fraction(text: &str) -> Result<f64, String> {
     let v: f64 = text
@@ -54,6 +35,14 @@ fn fraction(text: &str) -> Result<f64, String> {
     } else {
         Err(format!("{v} is not a fraction in [0, 1]"))
     }
+}
+
+/// A distance in (0, [`limits::COMM_RANGE_M`]] metres (`--comm-range`).
+fn metres(text: &str) -> Result<f64, String> {
+    let v: f64 = text
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number"))?;
+    CbbaOptions::check_comm_range(v)
 }
 
 #[derive(Parser)]
@@ -70,7 +59,8 @@ struct Cli {
 enum Command {
     /// Run a swarm: every robot its own process, the world simulated here.
     Run(RunArgs),
-    /// Run fips, fips-nomem, greedy, nearest and no robots on the same seeds; print the table.
+    /// Run fips, fips-nomem, greedy, cbba, nearest and no robots on the same seeds; print the
+    /// table.
     Compare(CompareArgs),
     /// One robot process (started by `run`; not meant to be called by hand).
     #[command(hide = true)]
@@ -81,6 +71,16 @@ enum Command {
     /// The planner process (started by `run`).
     #[command(hide = true)]
     Planner(planner_proc::process::PlannerArgs),
+    /// A host agent: joins a run's orchestrator over Zenoh and runs the robots it is given.
+    Host(orchestrator::host::HostArgs),
+    /// The recorder process (started by `run --record` or `--live`).
+    #[command(hide = true)]
+    Recorder(recorder_proc::RecorderArgs),
+    /// Replay a recording (`run --record`): `--check` runs it again and compares message by
+    /// message; `--planner P` replays its robot reports into a fresh Analyzer and planner P.
+    Replay(ReplayArgs),
+    /// Recording overhead: runs with and without `--record`, in turns; tick p50 and file size.
+    BenchRecord(BenchRecordCli),
     /// Bus latency between processes, side by side with raw iceoryx2, Unix sockets and TCP.
     BenchBus(orchestrator::bench::bus::BenchArgs),
     /// One peer process of `bench-bus` (started by it; not meant to be called by hand).
@@ -89,6 +89,9 @@ enum Command {
     /// Faults: prevented damage with --chaos against the same seed without faults, and
     /// detection time per kind of fault; print the table.
     BenchFaults(BenchFaultsArgs),
+    /// Swarm sizes side by side (100 and 1000 robots by default): ticks/s, tick p50/p99,
+    /// start-up, robot RSS/PSS and CPU per tick; print the table.
+    BenchScale(BenchScaleArgs),
 }
 
 /// Which scenario, with overrides.
@@ -151,6 +154,17 @@ struct ProcessArgs {
     #[arg(long, default_value_t = 20,
           value_parser = clap::value_parser!(u64).range(0..=limits::RESTART_BACKOFF_MS))]
     restart_backoff_ms: u64,
+    /// How the robot processes are scheduled.
+    #[arg(long, value_enum, default_value = "batch")]
+    robot_scheduling: RobotScheduling,
+    /// CBBA: robots farther apart than this hear nothing from each other, metres [default:
+    /// unlimited]. Consensus then runs over multi-hop neighbourhoods.
+    #[arg(long, value_name = "METRES", value_parser = metres)]
+    comm_range: Option<f64>,
+    /// CBBA: whose suppression outcomes a robot learns its quality from: its own, or also
+    /// those of the robots of its type it hears.
+    #[arg(long, value_enum, default_value = "own")]
+    cbba_learning: CbbaLearning,
 }
 
 impl ProcessArgs {
@@ -172,6 +186,14 @@ impl ProcessArgs {
             exe: std::env::current_exe()
                 .context("cannot find the orchestrator's own executable")?,
             progress: false,
+            remote: None,
+            robot_scheduling: self.robot_scheduling,
+            record: None,
+            live: None,
+            cbba: CbbaOptions {
+                comm_range: self.comm_range,
+                learning: self.cbba_learning,
+            },
         })
     }
 }
@@ -187,20 +209,22 @@ struct RunArgs {
     #[arg(long, value_enum, default_value = "lockstep")]
     clock: ClockMode,
     /// Who allocates robots to fires: the planner process (fips = with Q-learning memory,
-    /// fips-nomem, greedy) or nobody (nearest: each robot takes the nearest fire it saw).
+    /// fips-nomem, greedy), the robots among themselves (cbba: no Analyzer, no planner), or
+    /// nobody (nearest: each robot takes the nearest fire it saw).
     #[arg(long, value_enum, default_value = "fips")]
     planner: PlannerChoice,
     #[command(flatten)]
     process: ProcessArgs,
     /// Inject a fault: TARGET@TICK[:SIGNAL], TARGET = robot:<id> | analyzer | planner |
-    /// orchestrator, SIGNAL = KILL (default) | TERM | STOP. Repeatable.
+    /// recorder | orchestrator, SIGNAL = KILL (default) | TERM | STOP. Repeatable.
     #[arg(long = "kill", value_name = "TARGET@TICK[:SIGNAL]")]
     kills: Vec<Fault>,
     /// Send SIGCONT to a stopped process: TARGET@TICK. Repeatable.
     #[arg(long = "resume", value_name = "TARGET@TICK")]
     resumes: Vec<Resume>,
     /// Publish a malformed sample: KIND@TICK, KIND = problem | assignment | stale-assignment |
-    /// report. Receivers must reject and count it and keep running. Repeatable.
+    /// future-assignment | mismatched-assignment | future-problem | report. Receivers must reject and count it
+    /// and keep running. Repeatable.
     #[arg(long = "corrupt", value_name = "KIND@TICK")]
     corruptions: Vec<Corrupt>,
     /// Ticks `FROM..TO` in which `--chaos` kills [default: the middle 80 % of the run].
@@ -212,6 +236,52 @@ struct RunArgs {
     /// Never draw a progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Listen on this Zenoh endpoint (e.g. `tcp/0.0.0.0:7447`) for the hosts of `--remote`.
+    #[arg(long, value_name = "ENDPOINT", requires_all = ["remote", "secret_file"])]
+    listen: Option<String>,
+    /// A host that runs robots: NAME:COUNT gives host NAME (its agent's `--name`) the last
+    /// COUNT robot ids (several hosts take the last ids in the order given). Repeatable.
+    #[arg(long = "remote", value_name = "NAME:COUNT", requires_all = ["listen", "secret_file"])]
+    remote: Vec<orchestrator::remote::RemoteHost>,
+    /// File whose first line is the run's secret; hosts must prove the same one.
+    #[arg(long, value_name = "FILE", requires_all = ["listen", "remote"])]
+    secret_file: Option<PathBuf>,
+    /// Record every bus sample and the world of every tick into an MCAP file [default:
+    /// <out>/run.mcap]; open it in Foxglove, Lichtblick or Rerun.
+    #[arg(long, value_name = "FILE", num_args = 0..=1)]
+    record: Option<Option<PathBuf>>,
+    /// Serve the live view (Foxglove WebSocket protocol) while the run goes on [default:
+    /// 127.0.0.1:8765; port 0: any free port].
+    #[arg(long, value_name = "ADDR", num_args = 0..=1)]
+    live: Option<Option<std::net::SocketAddr>>,
+}
+
+#[derive(clap::Args)]
+struct BenchRecordCli {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    process: ProcessArgs,
+    #[command(flatten)]
+    bench: orchestrator::bench::record::BenchRecordArgs,
+}
+
+#[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("mode").required(true).args(["check", "planner"])))]
+struct ReplayArgs {
+    /// The recording (MCAP, from `run --record`).
+    file: PathBuf,
+    /// Run the recorded run again from its metadata and compare it message by message: exit 0
+    /// if identical, 1 at the first difference.
+    #[arg(long, conflicts_with = "planner")]
+    check: bool,
+    /// Open loop: the recorded robot reports into a fresh Analyzer and this planner.
+    #[arg(long, value_enum)]
+    planner: Option<planner_proc::process::Policy>,
+    /// Where `--check`'s run and `--planner`'s replay.json go [default: next to FILE,
+    /// <FILE stem>-replay].
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -225,6 +295,17 @@ struct CompareArgs {
     /// Output directory [default: runs/<scenario name>-compare].
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Only these contenders, comma-separated (fips, fips-nomem, greedy, cbba, nearest,
+    /// no-robots) [default: all].
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    policies: Vec<String>,
+    /// SIGKILL this fraction of the robots in every run, at seeded random ticks (as `run
+    /// --chaos`): every policy loses the same robots at the same ticks of a seed.
+    #[arg(long, value_parser = fraction)]
+    chaos: Option<f64>,
+    /// Ticks FROM..TO the chaos kills fall in [default: the middle 80 % of the run].
+    #[arg(long, value_name = "FROM..TO", requires = "chaos")]
+    chaos_window: Option<String>,
     #[command(flatten)]
     process: ProcessArgs,
 }
@@ -258,6 +339,38 @@ struct BenchFaultsArgs {
     process: ProcessArgs,
 }
 
+/// The log filter of `run` and `host` when RUST_LOG is unset: ours at info, Zenoh's from
+/// warnings up, except its note that gossip is off (on purpose: a run talks to the endpoint it
+/// was given only).
+const ZENOH_QUIET: &str = "info,zenoh=warn,zenoh::net::routing::hat::peer=error";
+
+#[derive(clap::Args)]
+struct BenchScaleArgs {
+    /// Scenario file (TOML); default: the paper's experiment, embedded.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Swarm sizes, comma-separated; the first is the one the others are compared with.
+    #[arg(long, value_delimiter = ',', default_value = "100,1000")]
+    sizes: Vec<u32>,
+    /// Ticks per run.
+    #[arg(long, default_value_t = 200,
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_TICKS)))]
+    ticks: u32,
+    /// Seed (overrides the scenario).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Runs per size (the sizes take turns).
+    #[arg(long, default_value_t = 1,
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(limits::ROUNDS)))]
+    rounds: u32,
+    /// Output directory [default: runs/<scenario name>-bench-scale]; the JSON goes to
+    /// <out>/bench-scale.json.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[command(flatten)]
+    process: ProcessArgs,
+}
+
 /// A child process's ending as its exit status.
 fn child_exit(ending: anyhow::Result<bus::Ending>) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::from(ending?.exit_code()))
@@ -280,8 +393,18 @@ fn main() -> ExitCode {
 fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run(args) => {
-            bus::logging::init("info");
+            bus::logging::init_with(ZENOH_QUIET, bridge::refusals::layer());
             run(args).map(|()| ExitCode::SUCCESS)
+        }
+        Command::Host(args) => {
+            bus::logging::init_with(ZENOH_QUIET, bridge::refusals::layer());
+            args.check()
+                .map_err(|e| bad(format!("host agent `{}`: {e}", args.name)))?;
+            let exe =
+                std::env::current_exe().context("cannot find the orchestrator's own executable")?;
+            orchestrator::host::serve(&args, exe)
+                .with_context(|| format!("host agent `{}`", args.name))?;
+            Ok(ExitCode::SUCCESS)
         }
         Command::Compare(args) => {
             bus::logging::init("warn");
@@ -299,6 +422,10 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::BenchFaults(args) => {
             bus::logging::init("warn");
             bench_faults(args).map(|()| ExitCode::SUCCESS)
+        }
+        Command::BenchScale(args) => {
+            bus::logging::init("warn");
+            bench_scale(args).map(|()| ExitCode::SUCCESS)
         }
         Command::BenchPeer(args) => {
             bus::logging::init("warn");
@@ -319,6 +446,25 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Planner(args) => {
             bus::logging::init(bus::logging::CHILD_DEFAULT);
             child_exit(planner_proc::process::run(&args).context("planner"))
+        }
+        Command::Recorder(args) => {
+            bus::logging::init(bus::logging::CHILD_DEFAULT);
+            child_exit(recorder_proc::process::run(&args).context("recorder"))
+        }
+        Command::Replay(args) => {
+            bus::logging::init("warn");
+            replay(args)
+        }
+        Command::BenchRecord(args) => {
+            bus::logging::init("warn");
+            let base = args
+                .process
+                .config(args.scenario.load()?, args.bench.out.clone())?;
+            prepare_dir(&args.bench.out, "--out")?;
+            prepare_file(&args.bench.json_path(), "--json")?;
+            orchestrator::bench::record::run_cli(base, &args.bench)
+                .context("bench-record failed")?;
+            Ok(ExitCode::SUCCESS)
         }
     }
 }
@@ -352,14 +498,78 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         .check_run(RunShape {
             ticks: scenario.ticks(),
             robots: scenario.fleet().count,
-            has_planner: args.planner != PlannerChoice::Nearest,
+            has_planner: args.planner.has_planner(),
+            has_analyzer: args.planner.has_analyzer(),
         })
         .map_err(bad)?;
+    let remote = match (args.listen, args.secret_file) {
+        (Some(listen), Some(secret_file)) => Some(orchestrator::remote::RemoteConfig {
+            listen,
+            secret_file,
+            hosts: args.remote,
+        }),
+        _ => None,
+    };
+    if let Some(r) = &remote {
+        bridge::check_endpoint(&r.listen).map_err(|e| bad(format!("--listen: {e}")))?;
+        bridge::Secret::read(&r.secret_file).map_err(|e| bad(format!("--secret-file: {e}")))?;
+        let plan = r.plan(scenario.fleet().count).map_err(bad)?;
+        // Faults are signals to local processes; a robot on another host is its agent's child.
+        let remote_robot = |role: &orchestrator::swarm::Role| match role {
+            orchestrator::swarm::Role::Robot(id) => plan.iter().find(|(_, ids)| ids.contains(id)),
+            _ => None,
+        };
+        if args.chaos.is_some() {
+            return Err(bad(
+                "--chaos kills local robot processes only; it cannot be combined with --remote",
+            ));
+        }
+        if args.planner == PlannerChoice::Cbba {
+            return Err(bad(
+                "--planner cbba runs on local robots only; it cannot be combined with --remote",
+            ));
+        }
+        for target in config_targets(&faults) {
+            if let Some((host, _)) = remote_robot(&target) {
+                return Err(bad(format!(
+                    "--kill/--resume {target}: that robot runs on host `{host}`, out of this process's reach"
+                )));
+            }
+        }
+    }
+    let record = args
+        .record
+        .map(|file| file.unwrap_or_else(|| out_dir.join("run.mcap")));
+    let live = args
+        .live
+        .map(|addr| addr.unwrap_or_else(|| std::net::SocketAddr::from(([127, 0, 0, 1], 8765))));
+    if record.is_none()
+        && live.is_none()
+        && faults
+            .faults
+            .iter()
+            .any(|f| f.target == orchestrator::swarm::Role::Recorder)
+    {
+        return Err(bad(
+            "--kill recorder@…: the run has no recorder (add --record or --live)",
+        ));
+    }
+    if let Some(file) = &record {
+        prepare_file(file, "--record")?;
+    }
+    if let Some(addr) = live {
+        // Refused here, before any process starts, rather than by the recorder at its start.
+        std::net::TcpListener::bind(addr)
+            .map_err(|e| bad(format!("--live {addr}: cannot listen there: {e}")))?;
+    }
     let config = RunConfig {
         clock: args.clock,
         planner: args.planner,
         progress: !args.quiet,
         faults,
+        remote,
+        record,
+        live,
         ..args.process.config(scenario, out_dir.clone())?
     };
     prepare_dir(&out_dir, "--out")?;
@@ -387,6 +597,25 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         report.bus.rejected,
         report.bus.dropped
     );
+    println!(
+        "start-up {:.2} s; CPU per tick: robot {:.1} µs, orchestrator {}, Analyzer {}, planner {}; robot RSS p50 {:.1} MiB, PSS p50 {:.1} MiB",
+        report.startup_s,
+        report.robot_cpu_us_per_tick,
+        us_or_dash(report.cpu_us_per_tick.orchestrator),
+        us_or_dash(report.cpu_us_per_tick.analyzer),
+        us_or_dash(report.cpu_us_per_tick.planner),
+        report.robot_resources.rss_mib_p50,
+        report.robot_resources.pss_mib_p50,
+    );
+    if report.clock == "realtime" {
+        println!(
+            "deadlines: {} of {} robot-ticks missed ({:.3} %), {} ticks late",
+            report.deadlines.robot_ticks_missed,
+            report.deadlines.robot_ticks,
+            100.0 * report.deadlines.missed_fraction,
+            report.deadlines.late_ticks
+        );
+    }
     for f in &report.faults {
         println!(
             "fault {} {} at tick {} (pid {}): detected at {} ({}), recovered at {}",
@@ -399,10 +628,40 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
             f.recovered_tick.map_or("-".into(), |t| t.to_string()),
         );
     }
+    if let Some(c) = &report.cbba {
+        println!(
+            "cbba: {} changes, rounds to agreement p50 {} p99 {}, {} unresolved; {:.2} messages per robot per tick ({:.0} B each), {:.1} heard; {} ticks ended with conflicts",
+            c.changes,
+            c.rounds_p50.map_or("-".into(), |r| r.to_string()),
+            c.rounds_p99.map_or("-".into(), |r| r.to_string()),
+            c.unresolved,
+            c.messages_per_robot_tick,
+            c.bytes_per_message,
+            c.heard_per_robot_tick,
+            c.ticks_with_conflicts
+        );
+    }
     if !report.faults.is_empty() {
         println!(
             "goals lost {}, restarts {}",
             report.goals_lost, report.restarts
+        );
+    }
+    if let Some(r) = &report.recording {
+        println!(
+            "recording {}: {} messages, {:.1} MiB{}; dropped {}, missed ticks {}",
+            r.file,
+            r.messages,
+            r.mib,
+            if r.complete { "" } else { " (incomplete)" },
+            r.dropped,
+            r.missed_ticks
+        );
+    }
+    if let Some(l) = &report.live {
+        println!(
+            "live view on port {}: {} clients, {} messages sent, {} dropped",
+            l.port, l.clients, l.sent, l.dropped
         );
     }
     println!(
@@ -417,18 +676,86 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Every process a fault plan signals.
+fn config_targets(faults: &FaultPlan) -> Vec<orchestrator::swarm::Role> {
+    faults
+        .faults
+        .iter()
+        .map(|f| f.target)
+        .chain(faults.resumes.iter().map(|r| r.target))
+        .collect()
+}
+
+fn us_or_dash(us: Option<f64>) -> String {
+    us.map_or_else(|| "-".into(), |us| format!("{us:.0} µs"))
+}
+
+fn bench_scale(args: BenchScaleArgs) -> anyhow::Result<()> {
+    if args.sizes.is_empty() || args.sizes.len() > limits::SIZES {
+        return Err(bad(format!(
+            "--sizes: give 1 to {} swarm sizes, not {}",
+            limits::SIZES,
+            args.sizes.len()
+        )));
+    }
+    let load = |robots: u32| {
+        ScenarioArgs {
+            scenario: args.scenario.clone(),
+            robots: Some(robots),
+            ticks: Some(args.ticks),
+            seed: args.seed,
+        }
+        .load()
+        .with_context(|| format!("--sizes {robots}"))
+    };
+    // Every size is checked against the scenario and the bus before the first run starts.
+    for &robots in &args.sizes {
+        load(robots)?;
+    }
+    let scenario = load(args.sizes[0])?;
+    let out_dir = args
+        .out
+        .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-bench-scale", scenario.name())));
+    prepare_dir(&out_dir, "--out")?;
+    let config = orchestrator::bench::scale::ScaleConfig {
+        base: args.process.config(scenario.clone(), out_dir.clone())?,
+        scenario,
+        robots: args.sizes,
+        rounds: args.rounds,
+        out_dir: out_dir.clone(),
+    };
+    let bench = orchestrator::bench::scale::bench(&config, |robots, round, report| {
+        eprintln!(
+            "{robots:>6} robots, round {round}: {:.1} ticks/s, tick p50 {:.3} ms, start-up {:.2} s",
+            report.ticks_per_s, report.tick_ms.p50, report.startup_s
+        );
+    })
+    .context("bench-scale failed")?;
+    print!("{}", orchestrator::bench::scale::table(&bench));
+    println!("results in {}", out_dir.join("bench-scale.json").display());
+    Ok(())
+}
+
 fn compare(args: CompareArgs) -> anyhow::Result<()> {
     let scenario = args.scenario.load()?;
     let out_dir = args
         .out
         .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-compare", scenario.name())));
+    let contenders =
+        Contender::select(&args.policies).map_err(|e| bad(format!("--policies: {e}")))?;
+    let chaos = match (args.chaos, &args.chaos_window) {
+        (Some(fraction), Some(w)) => Some((fraction, parse_window(w, scenario.ticks())?)),
+        (Some(fraction), None) => Some((fraction, FaultPlan::chaos_window(scenario.ticks()))),
+        (None, _) => None,
+    };
     prepare_dir(&out_dir, "--out")?;
     let config = CompareConfig {
         base: args.process.config(scenario.clone(), out_dir.clone())?,
         scenario,
         seeds: args.seeds,
-        contenders: Contender::all(),
+        contenders,
         out_dir: out_dir.clone(),
+        chaos,
     };
     let comparison = orchestrator::bench::compare::compare(&config, |policy, seed, report| {
         eprintln!(
@@ -492,6 +819,58 @@ fn bench_faults(args: BenchFaultsArgs) -> anyhow::Result<()> {
         config.json.display()
     );
     Ok(())
+}
+
+/// `replay FILE --check | --planner P`: exit 0 identical (or replayed), 1 a difference, 2 an
+/// unusable file.
+fn replay(args: ReplayArgs) -> anyhow::Result<ExitCode> {
+    use orchestrator::replay::{self, Outcome, ReplayError};
+    let out = args.out.unwrap_or_else(|| {
+        let stem = args
+            .file
+            .file_stem()
+            .map_or("recording".into(), |s| s.to_string_lossy().into_owned());
+        args.file.with_file_name(format!("{stem}-replay"))
+    });
+    let recorded = match replay::open(&args.file) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("replay: {e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    prepare_dir(&out, "--out")?;
+    let exe = std::env::current_exe().context("cannot find the orchestrator's own executable")?;
+    let result = match (args.check, args.planner) {
+        (true, _) => replay::check(&recorded, exe, &out),
+        (false, Some(policy)) => replay::open_loop(&recorded, policy, &out),
+        // clap's `mode` group already requires one of them.
+        (false, None) => {
+            return Err(bad(
+                "replay: give --check or --planner fips|fips-nomem|greedy",
+            ));
+        }
+    };
+    match result {
+        Ok(Outcome::Identical { messages }) => {
+            println!("replay: identical ({messages} messages)");
+            Ok(ExitCode::SUCCESS)
+        }
+        Ok(Outcome::Differs(d)) => {
+            println!("replay: differs: {d}");
+            Ok(ExitCode::from(1))
+        }
+        Ok(Outcome::Replayed(r)) => {
+            print!("{}", replay::table(&r));
+            println!("replay.json in {}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(ReplayError::File(e)) => {
+            eprintln!("replay: {e}");
+            Ok(ExitCode::from(2))
+        }
+        Err(e) => Err(e).context("replay failed"),
+    }
 }
 
 /// `FROM..TO` as a tick range inside a run of `ticks`.

@@ -1,8 +1,9 @@
 //! Figures of the world like the paper's figures 2 and 3: the arena, walls as blue lines,
 //! fires as circles sized by intensity (extinguished ones faint), robots as dots coloured by
 //! type (depleted ones hollow, lost ones crossed), optionally a thin line from each robot to
-//! its target. `png` rasterises with resvg; it has no text support here, so the title and the
-//! legend exist only in the SVG.
+//! its target; a title (scenario, tick, prevented fraction), a legend of the robot and fire
+//! types and a scale bar. `png` rasterises with resvg, with a font shipped in a crate (the
+//! system's fonts are not needed), so the PNG has the same text as the SVG.
 
 use std::fmt::Write as _;
 
@@ -18,6 +19,16 @@ const ROBOT_COLOURS: [&str; 6] = [
 ];
 const FIRE_COLOURS: [&str; 5] = ["#ff7f00", "#e31a1c", "#9e0142", "#fdae61", "#d95f02"];
 const OBSTACLE_COLOUR: &str = "#1f3fff";
+
+/// The colour of robot type `i` in every picture (and in the recording's scene).
+pub fn robot_colour(i: usize) -> &'static str {
+    ROBOT_COLOURS[i % ROBOT_COLOURS.len()]
+}
+
+/// The colour of fire type `i` in every picture (and in the recording's scene).
+pub fn fire_colour(i: usize) -> &'static str {
+    FIRE_COLOURS[i % FIRE_COLOURS.len()]
+}
 
 /// Why a PNG could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -193,8 +204,9 @@ fn draw_robots(s: &mut String, world: &World, px: f64) {
     }
 }
 
-/// The title line and the legend, in pixels below the world group: SVG only (the PNG
-/// renderer is built without text).
+/// The title line above the arena, the legend below it and a scale bar in its lower right
+/// corner, in pixels outside the world group. Legend marks are rectangles, so that the
+/// figure's circles are its fires and robots only.
 fn draw_labels(s: &mut String, world: &World, title: &str, h_px: f64) {
     let scenario = world.scenario();
     let _ = writeln!(
@@ -202,41 +214,84 @@ fn draw_labels(s: &mut String, world: &World, title: &str, h_px: f64) {
         r##"<text x="{MARGIN_PX}" y="{:.0}" font-family="sans-serif" font-size="14" fill="#222222">{}</text>"##,
         MARGIN_PX - 7.0,
         escape(&format!(
-            "{title} — tick {}, {} burning, {} active robots, prevented {:.1} %",
+            "{} — {title}: tick {}, {} burning, {} active robots, prevented {:.1} %",
+            scenario.name(),
             world.tick(),
             world.burning_fires(),
             world.active_robots(),
             100.0 * world.prevented_fraction()
         ))
     );
-    let mut legend = String::new();
-    for (i, t) in scenario.fleet().types.iter().enumerate() {
-        let _ = write!(
-            legend,
-            r#"<tspan fill="{}">● {}</tspan>  "#,
-            ROBOT_COLOURS[i % ROBOT_COLOURS.len()],
-            escape(&t.name)
+    // The legend: a mark and a name per type, then the walls; about 7 px per character.
+    let y = h_px - 7.0;
+    let mut x = MARGIN_PX;
+    let mut entry = |s: &mut String, mark: &dyn Fn(f64) -> String, label: &str| {
+        let _ = write!(s, "{}", mark(x));
+        let _ = writeln!(
+            s,
+            r##"<text x="{:.0}" y="{y:.0}" font-family="sans-serif" font-size="12" fill="#222222">{}</text>"##,
+            x + 14.0,
+            escape(label)
         );
+        x += 14.0 + 7.0 * label.chars().count() as f64 + 12.0;
+    };
+    for (i, t) in scenario.fleet().types.iter().enumerate() {
+        let mark = |x: f64| {
+            format!(
+                r#"<rect x="{x:.0}" y="{:.0}" width="9" height="9" rx="4.5" fill="{}"/>"#,
+                y - 9.0,
+                robot_colour(i)
+            )
+        };
+        entry(s, &mark, &format!("robot {}", t.name));
     }
     for (i, t) in scenario.fire_types().iter().enumerate() {
-        let _ = write!(
-            legend,
-            r#"<tspan fill="{}">◯ {} (q {})</tspan>  "#,
-            FIRE_COLOURS[i % FIRE_COLOURS.len()],
-            escape(&t.name),
-            t.danger
-        );
+        let mark = |x: f64| {
+            format!(
+                r#"<rect x="{x:.0}" y="{:.0}" width="10" height="10" rx="5" fill="{}" fill-opacity="0.6"/>"#,
+                y - 10.0,
+                fire_colour(i)
+            )
+        };
+        entry(s, &mark, &format!("fire {} (q {})", t.name, t.danger));
     }
+    let wall = |x: f64| {
+        format!(
+            r#"<rect x="{x:.0}" y="{:.0}" width="10" height="4" fill="{OBSTACLE_COLOUR}"/>"#,
+            y - 6.0
+        )
+    };
+    entry(s, &wall, "wall");
+    // The scale bar: a round length near a tenth of the arena's width.
+    let arena = scenario.arena();
+    let scale = LONG_SIDE_PX / arena.width.max(arena.height);
+    let metres = scale_bar_metres(arena.width);
+    let (x1, y1) = (
+        MARGIN_PX + arena.width * scale - 12.0,
+        h_px - MARGIN_PX - 12.0,
+    );
+    let x0 = x1 - metres * scale;
     let _ = writeln!(
         s,
-        r#"<text x="{MARGIN_PX}" y="{:.0}" font-family="sans-serif" font-size="12">{legend}</text>"#,
-        h_px - 7.0
+        r##"<line x1="{x0:.1}" y1="{y1:.1}" x2="{x1:.1}" y2="{y1:.1}" stroke="#222222" stroke-width="3"/><text x="{x0:.1}" y="{:.1}" font-family="sans-serif" font-size="12" fill="#222222">{metres} m</text>"##,
+        y1 - 6.0
     );
+}
+
+/// A scale bar length of 1, 2 or 5 × 10^k metres, about a tenth of `width`.
+fn scale_bar_metres(width: f64) -> f64 {
+    let target = (width / 10.0).max(1e-3);
+    let power = 10f64.powf(target.log10().floor());
+    [5.0, 2.0, 1.0]
+        .into_iter()
+        .map(|m| m * power)
+        .find(|m| *m <= target)
+        .unwrap_or(power)
 }
 
 /// Rasterises an SVG (as made by `svg`) to PNG bytes.
 pub fn png(svg: &str) -> Result<Vec<u8>, RenderError> {
-    let tree = resvg::usvg::Tree::from_str(svg, &resvg::usvg::Options::default())
+    let tree = resvg::usvg::Tree::from_str(svg, font_options())
         .map_err(|e| RenderError::Parse(e.to_string()))?;
     let size = tree.size().to_int_size();
     let (width, height) = (size.width(), size.height());
@@ -250,6 +305,19 @@ pub fn png(svg: &str) -> Result<Vec<u8>, RenderError> {
     pixmap
         .encode_png()
         .map_err(|e| RenderError::Encode(e.to_string()))
+}
+
+/// Parsing options with one font, shipped in a crate, for every family the figures name.
+fn font_options() -> &'static resvg::usvg::Options<'static> {
+    static OPTIONS: std::sync::OnceLock<resvg::usvg::Options<'static>> = std::sync::OnceLock::new();
+    OPTIONS.get_or_init(|| {
+        let mut options = resvg::usvg::Options::default();
+        let fonts = options.fontdb_mut();
+        fonts.load_font_data(epaint_default_fonts::UBUNTU_LIGHT.to_vec());
+        fonts.set_sans_serif_family("Ubuntu");
+        options.font_family = "Ubuntu".into();
+        options
+    })
 }
 
 fn escape(text: &str) -> String {
@@ -317,6 +385,25 @@ mod tests {
         let height = u32::from_be_bytes([png[20], png[21], png[22], png[23]]);
         assert_eq!((width, height), (1048, 848));
         assert!(matches!(png_err("<svg"), RenderError::Parse(_)));
+    }
+
+    #[test]
+    fn the_png_has_text_and_the_scale_bar_is_round() {
+        // The same figure with and without its text differs: the font is found.
+        let w = paper_world();
+        let with_text = svg(&w, "paper");
+        let without: String = with_text
+            .lines()
+            .filter(|l| !l.contains("<text"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        assert_ne!(png(&with_text).unwrap(), png(&without).unwrap());
+        assert!(with_text.contains("robot "), "legend");
+        assert!(with_text.contains(" m</text>"), "scale bar");
+        assert_eq!(scale_bar_metres(100.0), 10.0);
+        assert_eq!(scale_bar_metres(160.0), 10.0);
+        assert_eq!(scale_bar_metres(300.0), 20.0);
+        assert_eq!(scale_bar_metres(7.0), 0.5);
     }
 
     fn png_err(s: &str) -> RenderError {

@@ -123,15 +123,50 @@ pub struct TickPhases {
     pub world: Percentiles,
 }
 
-/// Resources the robot processes reported about themselves.
+/// Resources of the robot processes: CPU time as they reported it, memory as the
+/// orchestrator read it right after the last tick (`/proc/<pid>/smaps_rollup`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct RobotResources {
-    /// CPU time of all robot processes together, seconds.
+    /// CPU time of all robot processes together (start-up included), seconds.
     pub cpu_s_total: f64,
-    /// Median resident set size of one robot process, MiB.
+    /// Median resident set size of one robot process, MiB (shared pages counted in full).
     pub rss_mib_p50: f64,
     /// Largest resident set size of one robot process, MiB.
     pub rss_mib_max: f64,
+    /// Median proportional set size of one robot process, MiB (shared pages divided among
+    /// the processes that map them: what each robot really adds).
+    pub pss_mib_p50: f64,
+    /// Largest proportional set size of one robot process, MiB.
+    pub pss_mib_max: f64,
+}
+
+/// CPU time per tick over the tick loop (first frame to last tick), microseconds, read from
+/// `/proc/<pid>/task/*/schedstat`. `null` where a process did not run for the whole loop.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct CpuPerTick {
+    /// All robots together.
+    pub robots: f64,
+    /// The orchestrator's tick thread (world, frames, collecting answers).
+    pub orchestrator: Option<f64>,
+    /// The Analyzer.
+    pub analyzer: Option<f64>,
+    /// The planner.
+    pub planner: Option<f64>,
+}
+
+/// Answers that missed their tick, and (realtime clock) ticks that missed their period.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Deadlines {
+    /// Robot-ticks due: every tick, each robot whose process ran.
+    pub robot_ticks: u64,
+    /// Of those, answers not in when the tick closed (the tick bound under the lockstep
+    /// clock, the period under the realtime clock).
+    pub robot_ticks_missed: u64,
+    /// `robot_ticks_missed / robot_ticks`.
+    pub missed_fraction: f64,
+    /// Realtime clock: ticks that ended after their period, so that the next began late
+    /// (0 under the lockstep clock, which has no period).
+    pub late_ticks: u64,
 }
 
 /// The planner's side of a run.
@@ -180,12 +215,25 @@ pub struct Report {
     pub policy: String,
     /// Robots in the swarm.
     pub robots: u32,
-    /// Process id of each robot, by robot id.
+    /// Process id of each robot on this host, by robot id (robots on other hosts are left
+    /// out: their pids are their hosts' own).
     pub robot_pids: Vec<u32>,
+    /// Each robot's host, by robot id: `local`, or the name of the host that ran it (empty
+    /// when every robot ran here).
+    pub robot_hosts: Vec<String>,
+    /// The hosts that ran robots over the link, with their link's figures (empty when every
+    /// robot ran here).
+    pub hosts: Vec<crate::remote::HostLine>,
+    /// The link as a whole: peers refused, lost hosts that came back, stray samples (`null`
+    /// without remote robots).
+    pub bridge: Option<crate::remote::LinkHealth>,
     /// Wall-clock time of the tick loop, seconds.
     pub wall_s: f64,
     /// Ticks per wall-clock second.
     pub ticks_per_s: f64,
+    /// Start-up: from the first spawn until frame 0 (every process up, every robot's
+    /// controller built), seconds.
+    pub startup_s: f64,
     /// Wall time per tick.
     pub tick_ms: Percentiles,
     /// Where a tick's time goes.
@@ -206,12 +254,21 @@ pub struct Report {
     pub planner: PlannerSummary,
     /// The Analyzer.
     pub analyzer: AnalyzerSummary,
+    /// CBBA among the robots (`--planner cbba` only).
+    pub cbba: Option<crate::consensus::CbbaSummary>,
     /// Fire first detected → a robot has its assignment to it, per fire.
     pub control_latency_ms: Percentiles,
     /// Bus health.
     pub bus: BusHealth,
     /// Robot process resources.
     pub robot_resources: RobotResources,
+    /// CPU time of one robot per tick over the tick loop, microseconds (all robots' CPU time
+    /// divided by robots and ticks).
+    pub robot_cpu_us_per_tick: f64,
+    /// CPU time per tick of each role over the tick loop.
+    pub cpu_us_per_tick: CpuPerTick,
+    /// Late and missing answers, late ticks.
+    pub deadlines: Deadlines,
     /// Faults injected and what became of them.
     pub faults: Vec<crate::faults::FaultRecord>,
     /// Malformed samples published on purpose (`--corrupt`); each must show in `bus.rejected`.
@@ -219,6 +276,8 @@ pub struct Report {
     /// Goals whose robot died and that were never reassigned while their fire burned (an epoch
     /// after the death).
     pub goals_lost: u32,
+    /// Goals robots held when they died (each to be taken over by a live robot, or lost).
+    pub goals_orphaned: u32,
     /// Analyzer and planner restarts.
     pub restarts: u32,
     /// Wall time the lockstep held the world still while restarts came up, seconds (outside
@@ -232,6 +291,48 @@ pub struct Report {
     pub interrupted: bool,
     /// What was left behind.
     pub leftovers: LeftoverCount,
+    /// The recording (`run --record`), if the run was recorded.
+    #[serde(default)]
+    pub recording: Option<RecordingSummary>,
+    /// The live view (`run --live`), if the run was watched.
+    #[serde(default)]
+    pub live: Option<LiveSummary>,
+}
+
+/// What the recorder wrote.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordingSummary {
+    /// The MCAP file.
+    pub file: String,
+    /// The file was closed with its summary (false: the recorder died or could not write).
+    pub complete: bool,
+    /// Messages in the file.
+    pub messages: u64,
+    /// Size of the file, MiB.
+    pub mib: f64,
+    /// Samples the recorder took off the bus.
+    pub taken: u64,
+    /// Samples its ports rejected (malformed ones, as every receiver does).
+    pub rejected: u64,
+    /// Samples it never saw (queue overflow; 0 in lockstep, counted in realtime).
+    pub dropped: u64,
+    /// Lockstep ticks whose frame it had not taken within the tick bound.
+    pub missed_ticks: u64,
+    /// It ended before the run did.
+    pub recorder_lost: bool,
+}
+
+/// What the live view served.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LiveSummary {
+    /// The port it listened on.
+    pub port: u16,
+    /// Clients that connected.
+    pub clients: u32,
+    /// Messages handed to the server.
+    pub sent: u64,
+    /// Messages dropped because the live view was behind (it never blocks the run).
+    pub dropped: u64,
 }
 
 /// One malformed sample published on purpose.

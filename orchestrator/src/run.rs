@@ -4,7 +4,7 @@
 //! [`lockstep`](crate::lockstep); this module sets a run up around it and writes what it
 //! measured.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use bus::liveness::RunGuard;
@@ -13,14 +13,31 @@ use bus::{AnalyzerStatus, BusConfig, RobotReport};
 use crate::config::{RunConfig, bus_capacity};
 use crate::error::RunError;
 use crate::lockstep::{self, Measured};
-use crate::render;
+use crate::remote::Remote;
 use crate::report::{
-    AnalyzerSummary, BusHealth, Latency, LeftoverCount, OutputError, PlannerSummary, ProcessLine,
-    Report, RobotResources, ThreatLine, TickPhases, TimelineRow, timeline_csv, write_atomic,
+    AnalyzerSummary, BusHealth, CpuPerTick, Deadlines, Latency, LeftoverCount, LiveSummary,
+    OutputError, PlannerSummary, ProcessLine, RecordingSummary, Report, RobotResources, ThreatLine,
+    TickPhases, TimelineRow, timeline_csv, write_atomic,
 };
 use crate::scenario::Scenario;
 use crate::swarm::{Role, Swarm, children_of_self, describe_exit};
+use crate::trace::Trace;
+use crate::usage;
 use crate::world::World;
+use crate::{page, plot, render};
+
+/// Where a run's bus root (iceoryx2's node and service files) goes: `$TMPDIR` if set (tests
+/// keep each run in a directory of their own), else the shared-memory file system if there
+/// is one, else the temp directory. Every robot creates its node's files at start-up; on
+/// tmpfs that costs no disk inode search (on this machine's ext4 `/tmp` start-up of 1000
+/// robots took 1.6× as long).
+pub(crate) fn bus_base() -> PathBuf {
+    match std::env::var_os("TMPDIR") {
+        Some(dir) if !dir.is_empty() => PathBuf::from(dir),
+        _ if Path::new("/dev/shm").is_dir() => PathBuf::from("/dev/shm"),
+        _ => std::env::temp_dir(),
+    }
+}
 
 /// Runs one swarm and writes `report.json`, `timeline.csv` and the figures into
 /// `config.out_dir`. Returns the report.
@@ -32,7 +49,7 @@ pub fn run(config: &RunConfig) -> Result<Report, RunError> {
         source,
     })?;
     let robots = scenario.fleet().count;
-    match bus::liveness::purge_stale_runs(&std::env::temp_dir()) {
+    match bus::liveness::purge_stale_runs(&bus_base()) {
         Ok(r) if r.shm_files + r.roots > 0 => {
             tracing::info!(
                 shm_files = r.shm_files,
@@ -55,11 +72,17 @@ pub fn run(config: &RunConfig) -> Result<Report, RunError> {
             LeftoverCount::default(),
         )
     } else {
-        let bus_config = BusConfig::unique(&std::env::temp_dir(), robots)?;
+        // The endpoint first: a bad plan, secret or endpoint stops the run here.
+        let remote = config
+            .remote
+            .as_ref()
+            .map(|r| Remote::listen(r, &world))
+            .transpose()?;
+        let bus_config = BusConfig::unique(&bus_base(), robots)?;
         // Declared first, dropped last: the files go after the children and the ports.
         let files = RunGuard::new(&bus_config);
         let mut swarm = Swarm::new();
-        let measured = lockstep::drive(config, &bus_config, &mut swarm, &mut world)?;
+        let measured = lockstep::drive(config, &bus_config, &mut swarm, &mut world, remote)?;
         // Every port of this process is gone (drive returned); let the children leave, then
         // remove what the run left and count what remains.
         let killed = swarm.shut_down(Duration::from_secs(5));
@@ -99,6 +122,12 @@ pub fn run(config: &RunConfig) -> Result<Report, RunError> {
     write_figure(&config.out_dir, "final", &world, "final state")?;
     let mut report = build_report(config, &world, &measured, robot_pids, leftovers);
     report.processes = processes;
+    (report.recording, report.live) = observed(config, &measured);
+    write_timeline_plot(&config.out_dir, &report, &measured.timeline)?;
+    write_atomic(
+        &config.out_dir.join("replay.html"),
+        page::replay_html(&world, &page::title(&report), &measured.trace).as_bytes(),
+    )?;
     let json = serde_json::to_vec_pretty(&report).unwrap_or_default();
     write_atomic(&config.out_dir.join("report.json"), &json)?;
     write_atomic(
@@ -119,8 +148,53 @@ fn write_figure(dir: &Path, stem: &str, world: &World, title: &str) -> Result<()
     Ok(())
 }
 
+/// The timeline's picture: damage against the baseline, fires burning, robots alive.
+fn write_timeline_plot(dir: &Path, report: &Report, rows: &[TimelineRow]) -> Result<(), RunError> {
+    let svg = plot::timeline_svg(report, rows).map_err(|reason| RunError::Render {
+        what: "timeline",
+        reason,
+    })?;
+    write_atomic(&dir.join("timeline.svg"), svg.as_bytes())?;
+    let png = render::png(&svg).map_err(|e| RunError::Render {
+        what: "timeline png",
+        reason: e.to_string(),
+    })?;
+    write_atomic(&dir.join("timeline.png"), &png)?;
+    Ok(())
+}
+
+/// What the recorder and the live view of an observed run did.
+fn observed(config: &RunConfig, m: &Measured) -> (Option<RecordingSummary>, Option<LiveSummary>) {
+    let seen = &m.recorder;
+    let status = seen.last_final.or(seen.last).unwrap_or_default();
+    let complete = seen
+        .last_final
+        .is_some_and(|s| s.flags & bus::RECORDER_FAILED == 0);
+    let recording = config.record.as_ref().map(|file| RecordingSummary {
+        file: file.display().to_string(),
+        complete,
+        messages: status.written,
+        mib: status.bytes as f64 / (1024.0 * 1024.0),
+        taken: status.taken,
+        rejected: status.rejected,
+        dropped: status.dropped,
+        missed_ticks: seen.missed_ticks,
+        recorder_lost: seen.lost,
+    });
+    let live = config.live.map(|addr| LiveSummary {
+        port: seen.live_port.unwrap_or(addr.port()),
+        clients: status.live_clients,
+        sent: status.live_sent,
+        dropped: status.live_dropped,
+    });
+    (recording, live)
+}
+
 fn world_alone(config: &RunConfig, world: &mut World) -> Measured {
-    let mut m = Measured::default();
+    let mut m = Measured {
+        trace: Trace::new(world),
+        ..Default::default()
+    };
     let started = Instant::now();
     for tick in 0..config.scenario.ticks() {
         let t0 = Instant::now();
@@ -135,6 +209,7 @@ fn world_alone(config: &RunConfig, world: &mut World) -> Measured {
             alive_robots: 0,
             answered: 0,
         });
+        m.trace.record(world, &[]);
         m.ticks_done = tick + 1;
     }
     m.wall = started.elapsed();
@@ -185,12 +260,20 @@ fn build_report(
         policy: config.planner.name().to_string(),
         robots: scenario.fleet().count,
         robot_pids,
+        robot_hosts: m.robot_hosts.clone(),
+        hosts: m
+            .hosts
+            .as_ref()
+            .map(|h| h.hosts.clone())
+            .unwrap_or_default(),
+        bridge: m.hosts.as_ref().map(|h| h.link),
         wall_s,
         ticks_per_s: if wall_s > 0.0 {
             m.ticks_done as f64 / wall_s
         } else {
             0.0
         },
+        startup_s: m.startup.as_secs_f64(),
         tick_ms: m.tick.percentiles(),
         tick_phases_ms: TickPhases {
             sense: m.sense.percentiles(),
@@ -218,9 +301,27 @@ fn build_report(
             quality_error: analyzer.and_then(|a| quality_error(scenario, a)),
             missed_ticks: m.analyzer_missed,
         },
+        cbba: m.consensus.as_ref().map(|w| w.summary()),
         control_latency_ms: control.percentiles(),
         bus: bus_health(m, &reports),
-        robot_resources: robot_resources(&reports),
+        robot_resources: robot_resources(&reports, &m.robot_memory),
+        robot_cpu_us_per_tick: per_tick(m.cpu.robots_ns, m.cpu.ticks)
+            .map_or(0.0, |us| us / f64::from(m.cpu.robots.max(1))),
+        cpu_us_per_tick: CpuPerTick {
+            robots: per_tick(m.cpu.robots_ns, m.cpu.ticks).unwrap_or(0.0),
+            orchestrator: m
+                .cpu
+                .orchestrator_ns
+                .and_then(|ns| per_tick(ns, m.cpu.ticks)),
+            analyzer: m.cpu.analyzer_ns.and_then(|ns| per_tick(ns, m.cpu.ticks)),
+            planner: m.cpu.planner_ns.and_then(|ns| per_tick(ns, m.cpu.ticks)),
+        },
+        deadlines: Deadlines {
+            robot_ticks: m.robot_ticks,
+            robot_ticks_missed: m.robot_ticks_late,
+            missed_fraction: m.robot_ticks_late as f64 / m.robot_ticks.max(1) as f64,
+            late_ticks: m.late_ticks,
+        },
         faults: m.faults.clone(),
         corrupted: m
             .corrupted
@@ -231,12 +332,15 @@ fn build_report(
             })
             .collect(),
         goals_lost: m.goals_lost,
+        goals_orphaned: m.goals_orphaned,
         restarts: m.restarts,
         restart_wait_s: m.restart_wait.as_secs_f64(),
         processes: Vec::new(),
         robots_alive: world.active_robots(),
         interrupted: m.interrupted,
         leftovers,
+        recording: None,
+        live: None,
     }
 }
 
@@ -259,14 +363,29 @@ fn threat_lines(scenario: &Scenario, world: &World) -> Vec<ThreatLine> {
         .collect()
 }
 
-/// The robots' CPU and memory from their last reports.
-fn robot_resources(reports: &[&RobotReport]) -> RobotResources {
-    let mut rss: Vec<f64> = reports.iter().map(|r| r.rss_kib as f64 / 1024.0).collect();
-    rss.sort_by(f64::total_cmp);
+/// Nanoseconds over `ticks` ticks as microseconds per tick.
+fn per_tick(ns: u64, ticks: u32) -> Option<f64> {
+    (ticks > 0).then(|| ns as f64 / 1000.0 / f64::from(ticks))
+}
+
+/// The robots' CPU from their last reports, their memory as read after the last tick.
+fn robot_resources(reports: &[&RobotReport], memory: &[usage::Memory]) -> RobotResources {
+    let mib = |kib: u64| kib as f64 / 1024.0;
+    let p50 = |mut v: Vec<f64>| -> (f64, f64) {
+        v.sort_by(f64::total_cmp);
+        (
+            v.get(v.len() / 2).copied().unwrap_or(0.0),
+            v.last().copied().unwrap_or(0.0),
+        )
+    };
+    let (rss_mib_p50, rss_mib_max) = p50(memory.iter().map(|m| mib(m.rss_kib)).collect());
+    let (pss_mib_p50, pss_mib_max) = p50(memory.iter().map(|m| mib(m.pss_kib)).collect());
     RobotResources {
         cpu_s_total: reports.iter().map(|r| r.cpu_time_us as f64 / 1e6).sum(),
-        rss_mib_p50: rss.get(rss.len() / 2).copied().unwrap_or(0.0),
-        rss_mib_max: rss.last().copied().unwrap_or(0.0),
+        rss_mib_p50,
+        rss_mib_max,
+        pss_mib_p50,
+        pss_mib_max,
     }
 }
 

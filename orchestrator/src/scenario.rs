@@ -424,6 +424,20 @@ impl Scenario {
         build(raw, self.source.clone(), self.origin.clone(), overrides)
     }
 
+    /// The scenario's text as parsed, before any override.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// The overrides applied (robots, ticks, seed): `None` where the text's own value holds.
+    pub fn overrides(&self) -> (Option<u32>, Option<u32>, Option<u64>) {
+        (
+            self.overrides.robots.then_some(self.fleet.count),
+            self.overrides.ticks.then_some(self.ticks),
+            self.overrides.seed.then_some(self.seed),
+        )
+    }
+
     /// Checks the limits of the runtime: the bus holds at most `max_robots` robots.
     pub fn validate(&self, max_robots: usize) -> Result<(), ScenarioError> {
         self.validate_capacity(&Capacity {

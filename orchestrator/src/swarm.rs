@@ -20,6 +20,8 @@ pub enum Role {
     Analyzer,
     /// The planner.
     Planner,
+    /// The recorder (`run --record`, `--live`).
+    Recorder,
     /// The orchestrator itself (only as a fault-injection target).
     Orchestrator,
 }
@@ -30,6 +32,7 @@ impl std::fmt::Display for Role {
             Role::Robot(id) => write!(f, "robot:{id}"),
             Role::Analyzer => f.write_str("analyzer"),
             Role::Planner => f.write_str("planner"),
+            Role::Recorder => f.write_str("recorder"),
             Role::Orchestrator => f.write_str("orchestrator"),
         }
     }
@@ -76,6 +79,8 @@ pub struct Program {
     pub exe: PathBuf,
     /// Arguments every child gets after its subcommand's own (the bus configuration).
     pub common_args: Vec<String>,
+    /// Robots run under `SCHED_BATCH` (see [`crate::config::RobotScheduling`]).
+    pub batch_robots: bool,
 }
 
 /// The running children of one run.
@@ -130,6 +135,9 @@ impl Swarm {
         let mut cmd = Command::new(&program.exe);
         cmd.arg(subcommand).args(args).args(&program.common_args);
         supervised(&mut cmd);
+        if program.batch_robots && matches!(role, Role::Robot(_)) {
+            batch_scheduled(&mut cmd);
+        }
         let child = cmd.spawn().map_err(|source| SwarmError::Spawn {
             role,
             program: program.exe.display().to_string(),
@@ -163,6 +171,11 @@ impl Swarm {
     pub fn reap(&mut self) -> Vec<(Role, u32, ExitStatus)> {
         // Cleared before looking: an exit after this point sets it again.
         CHILD_EVENT.store(false, Ordering::SeqCst);
+        // One look at all children first: a `waitpid` per child is a thousand system calls
+        // with 1000 robots, at every look (several per tick).
+        if !any_child_ended() {
+            return Vec::new();
+        }
         let mut ended = Vec::new();
         for m in self.members.iter_mut().filter(|m| m.exit.is_none()) {
             if let Ok(Some(status)) = m.child.try_wait() {
@@ -329,6 +342,43 @@ pub fn children_of_self() -> usize {
         .count()
 }
 
+/// True if some child of this process has ended and is not reaped yet (or if that cannot be
+/// told): `waitid` with `WNOWAIT` leaves the child to be reaped by its own `Child`.
+fn any_child_ended() -> bool {
+    // SAFETY: a zeroed siginfo_t is valid; waitid writes it and reaps nothing (WNOWAIT).
+    unsafe {
+        let mut info: libc::siginfo_t = std::mem::zeroed();
+        let rc = libc::waitid(
+            libc::P_ALL,
+            0,
+            &mut info,
+            libc::WEXITED | libc::WNOHANG | libc::WNOWAIT,
+        );
+        // ECHILD (no children at all) means nothing ended; other errors: look at each.
+        if rc != 0 {
+            return std::io::Error::last_os_error().raw_os_error() != Some(libc::ECHILD);
+        }
+        info.si_pid() != 0
+    }
+}
+
+/// Starts `cmd`'s process under `SCHED_BATCH`. One frame wakes every robot at once; a woken
+/// robot of the default policy preempts the orchestrator that is still waking the others, so
+/// the wake-up of 1000 robots took most of a tick. Batch tasks never preempt on wake-up; they
+/// still share the CPUs fairly.
+fn batch_scheduled(cmd: &mut Command) {
+    // SAFETY: the closure runs in the forked child before exec and calls only
+    // sched_setscheduler, a system call (async-signal-safe).
+    unsafe {
+        cmd.pre_exec(|| {
+            let param = libc::sched_param { sched_priority: 0 };
+            // Unchanged policy on failure: the run is correct either way, only slower.
+            libc::sched_setscheduler(0, libc::SCHED_BATCH, &param);
+            Ok(())
+        });
+    }
+}
+
 /// Prepares `cmd` to start a child of this process: no stdin or stdout, stderr shared, no
 /// inherited descriptors, and SIGTERM when this process dies.
 pub(crate) fn supervised(cmd: &mut Command) {
@@ -367,6 +417,7 @@ mod tests {
         Program {
             exe: PathBuf::from("/bin/sh"),
             common_args: vec![],
+            batch_robots: true,
         }
     }
 

@@ -1,8 +1,8 @@
 //! Between the world and the bus: the world's state as messages, robots' reports as commands.
 
 use bus::{
-    AttemptOutcome, BodyStatus, FireSeen, MAX_OBSTACLES, MAX_ROBOT_TYPES, NONE, Point, RobotKind,
-    RobotReport, RobotSense, Wall, WorldMap,
+    AttemptOutcome, BodyStatus, FireSeen, FireTruth, MAX_OBSTACLES, MAX_ROBOT_TYPES, NONE, Point,
+    RobotKind, RobotReport, RobotSense, Wall, WorldMap,
 };
 
 use crate::scenario::Scenario;
@@ -89,6 +89,17 @@ pub fn sense_entry(robot_type: usize, sensing: &Sensing) -> RobotSense {
         entry.n_fires += 1;
     }
     entry
+}
+
+/// A fire as it is, for the observers' truth.
+pub fn fire_truth(fire: &world::Fire) -> FireTruth {
+    FireTruth {
+        id: fire.id,
+        fire_type: fire.fire_type as u32,
+        position: point(fire.position),
+        intensity: fire.intensity as f32,
+        radius: fire.radius as f32,
+    }
 }
 
 /// The command a robot's report asks for.

@@ -84,7 +84,7 @@ pub enum PlannerError {
         /// The file.
         path: PathBuf,
         /// Why.
-        source: std::io::Error,
+        source: bus::run_files::RunFileError,
     },
     /// The orchestrator died; the planner left.
     #[error("the orchestrator is gone")]
@@ -294,7 +294,7 @@ pub fn run(args: &PlannerArgs) -> Result<Ending, PlannerError> {
     let parent = std::os::unix::process::parent_id();
     let memory = match &args.memory_file {
         Some(path) if path.exists() && args.policy == Policy::Fips => {
-            match std::fs::read_to_string(path) {
+            match bus::run_files::read_text(path, bus::run_files::MAX_STATE_BYTES) {
                 Ok(text) => match Memory::from_json(&text) {
                     Ok(m) => {
                         tracing::info!(path = %path.display(), "planner memory restored");
@@ -329,6 +329,8 @@ pub fn run(args: &PlannerArgs) -> Result<Ending, PlannerError> {
         ..Default::default()
     })?;
     let silence = Duration::from_secs_f64(args.orphan_check_s.max(0.05));
+    // The newest tick of a frame seen: what a problem's epoch and tick are judged against.
+    let mut clock: Option<u64> = None;
     loop {
         match waiter.wait(silence)? {
             Wake::Terminate => return Ok(Ending::Terminated),
@@ -341,7 +343,11 @@ pub fn run(args: &PlannerArgs) -> Result<Ending, PlannerError> {
             Wake::Ready { .. } => {}
         }
         let mut stop = false;
-        frames.drain(|view| stop |= view.header().flags.contains(FrameFlags::STOP))?;
+        frames.drain(|view| {
+            let h = view.header();
+            stop |= h.flags.contains(FrameFlags::STOP);
+            clock = Some(clock.map_or(h.tick, |t: u64| t.max(h.tick)));
+        })?;
         if stop {
             return Ok(Ending::Stopped);
         }
@@ -357,6 +363,15 @@ pub fn run(args: &PlannerArgs) -> Result<Ending, PlannerError> {
                 problems.reject(Rejection::Stale {
                     field: "problem.epoch",
                 });
+                return;
+            }
+            // Far ahead of the clock: solved, it would make every real problem look stale.
+            // Before its first frame (just restarted) the planner has no clock to judge by.
+            if let Some(t) = clock
+                && let Err(why) = bus::check_not_ahead("problem.epoch", header.epoch, t)
+                    .and_then(|()| bus::check_not_ahead("problem.tick", header.tick, t))
+            {
+                problems.reject(why);
                 return;
             }
             let Ok(candidates) = view.entries() else {
@@ -416,16 +431,14 @@ pub fn run(args: &PlannerArgs) -> Result<Ending, PlannerError> {
     }
 }
 
-/// Writes the memory atomically (temp file + rename), so a restart never reads half of it.
+/// Writes the memory atomically (a new 0600 file renamed into place), so a restart never
+/// reads half of it and no other user can read or plant it.
 fn save_memory(path: &std::path::Path, memory: &Memory) -> Result<(), PlannerError> {
-    let err = |source| PlannerError::Save {
+    let text = memory.to_json().map_err(PlannerError::Memory)?;
+    bus::run_files::write(path, text.as_bytes()).map_err(|source| PlannerError::Save {
         path: path.to_path_buf(),
         source,
-    };
-    let text = memory.to_json().map_err(PlannerError::Memory)?;
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).map_err(err)?;
-    std::fs::rename(&tmp, path).map_err(err)
+    })
 }
 
 #[cfg(test)]

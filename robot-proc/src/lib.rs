@@ -2,8 +2,10 @@
 //!
 //! [`controller`] decides what the robot does from what it senses, planning and following paths
 //! with the `nav` crate; [`process`] runs that as an OS process on the swarm's bus;
-//! [`resources`] measures the process itself.
+//! [`consensus`] is its CBBA on the bus when no planner allocates; [`resources`] measures the
+//! process itself.
 
+pub mod consensus;
 pub mod controller;
 pub mod process;
 pub mod resources;

@@ -9,6 +9,7 @@ use bus::{
 };
 use nav::{Map, Point, Segment};
 
+use crate::consensus::{Consensus, ConsensusArgs, ConsensusError, peers};
 use crate::controller::{
     Command, Controller, ControllerConfig, ControllerError, FireSeen, Order, RobotParams, Sensing,
     Status,
@@ -22,6 +23,8 @@ pub enum Policy {
     Nearest,
     /// The planner's assignment: the robot works the goal it is given, explores without one.
     Planner,
+    /// No Analyzer, no planner: the robots allocate among themselves with CBBA over the bus.
+    Cbba,
 }
 
 /// Command line of a robot process.
@@ -42,6 +45,9 @@ pub struct RobotArgs {
     /// Leave if no frame arrives for this long while the orchestrator is gone, seconds.
     #[arg(long, default_value_t = 2.0)]
     pub orphan_check_s: f64,
+    /// CBBA settings (with `--policy cbba`).
+    #[command(flatten)]
+    pub consensus: ConsensusArgs,
     /// The run's bus.
     #[command(flatten)]
     pub bus: BusConfig,
@@ -72,6 +78,14 @@ pub enum RobotError {
     /// The orchestrator died; the robot left.
     #[error("robot {0}: the orchestrator is gone")]
     Orphaned(u32),
+    /// Its CBBA could not start or its bids ports failed.
+    #[error("robot {robot}: {source}")]
+    Consensus {
+        /// Robot id.
+        robot: u32,
+        /// Why.
+        source: ConsensusError,
+    },
 }
 
 /// How a robot's controller status reads on the bus.
@@ -101,6 +115,16 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
     let frames = bus.slice_subscriber::<FrameTopic>()?;
     let assignments = bus.slice_subscriber::<AssignmentTopic>()?;
     let mut out = bus.publisher::<ReportTopic>(args.id)?;
+    let consensus_err = |source| RobotError::Consensus {
+        robot: args.id,
+        source,
+    };
+    let mut consensus = match args.policy {
+        Policy::Cbba => Some(
+            Consensus::open(&bus, args.id, args.kind, &args.consensus).map_err(consensus_err)?,
+        ),
+        _ => None,
+    };
     let set = WaitSet::new()?;
     let waiter = set.attach(&[&frames, &map_in])?;
     out.send(RobotReport {
@@ -127,8 +151,9 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             }
             Wake::Ready { .. } => {}
         }
-        if let Some(map) = map_in.latest()?
-            && robot.controller.is_none()
+        // The map comes once; a copy sent again for a restarted process is not read.
+        if robot.controller.is_none()
+            && let Some(map) = map_in.latest()?
         {
             // Built before the first frame, so the clock never waits for a grid.
             let kind = map
@@ -136,7 +161,12 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
                 .get(args.kind as usize)
                 .copied()
                 .unwrap_or_default();
-            robot.controller = Some(robot.build(&map, kind)?);
+            let controller = robot.build(&map, kind)?;
+            if let Some(c) = consensus.as_mut() {
+                c.start(&map, controller.navigator().grid().clone())
+                    .map_err(consensus_err)?;
+            }
+            robot.controller = Some(controller);
             robot.map = Some(map);
             let ready = robot.report(ReportKind::READY, 0, &idle());
             out.send(ready)?;
@@ -150,6 +180,13 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
                 assignments.reject(Rejection::Stale {
                     field: "assignment.epoch",
                 });
+                return;
+            }
+            // Far ahead of the clock: taken, it would hide every real assignment after it.
+            if let Err(why) = bus::check_not_ahead("assignment.epoch", h.epoch, robot.last_tick)
+                .and_then(|()| bus::check_not_ahead("assignment.tick", h.tick, robot.last_tick))
+            {
+                assignments.reject(why);
                 return;
             }
             let Ok(mine) = view.entry(args.id as usize) else {
@@ -169,36 +206,65 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             });
         })?;
         let mut newest: Option<(u64, RobotSense)> = None;
+        let mut others = Vec::new();
         let mut stop = false;
         frames.drain(|view| {
             if view.header().flags.contains(FrameFlags::STOP) {
                 stop = true;
             } else if let Ok(entry) = view.entry(args.id as usize) {
                 newest = Some((view.header().tick, entry));
+                if consensus.is_some() {
+                    others = peers(view);
+                }
             }
         })?;
         if stop {
             break;
         }
         if let Some((tick, sense)) = newest {
+            if let Some(c) = consensus.as_mut() {
+                robot.cbba_target = c.round(tick, &sense, &others).map_err(consensus_err)?;
+            }
             let mut report = robot.decide(tick, &sense)?;
-            report.rejected += frames.stats().rejected()
-                + map_in.stats().rejected()
-                + assignments.stats().rejected();
-            report.dropped =
-                frames.stats().dropped() + map_in.stats().dropped() + assignments.stats().dropped();
+            let (rejected, dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
+            report.rejected += rejected;
+            report.dropped = dropped;
+            // Bids before the report: the orchestrator's next frame then finds every
+            // robot's bids of this round queued at every neighbour.
+            if let Some(c) = consensus.as_mut() {
+                c.send(tick).map_err(consensus_err)?;
+            }
             out.send(report)?;
         }
     }
     let mut bye = robot.report(ReportKind::BYE, robot.last_tick, &idle());
-    bye.rejected = robot.bad_input
-        + frames.stats().rejected()
-        + map_in.stats().rejected()
-        + assignments.stats().rejected();
-    bye.dropped =
-        frames.stats().dropped() + map_in.stats().dropped() + assignments.stats().dropped();
+    let (rejected, dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
+    bye.rejected = robot.bad_input + rejected;
+    bye.dropped = dropped;
     out.send(bye)?;
     Ok(ending)
+}
+
+/// Samples the robot's subscribers rejected and saw dropped so far.
+fn port_counts(
+    frames: &bus::SliceSubscriber<FrameTopic>,
+    map_in: &bus::Subscriber<MapTopic>,
+    assignments: &bus::SliceSubscriber<AssignmentTopic>,
+    consensus: &Option<Consensus>,
+) -> (u64, u64) {
+    let (bids_rejected, bids_dropped) = consensus
+        .as_ref()
+        .map_or((0, 0), Consensus::rejected_dropped);
+    (
+        frames.stats().rejected()
+            + map_in.stats().rejected()
+            + assignments.stats().rejected()
+            + bids_rejected,
+        frames.stats().dropped()
+            + map_in.stats().dropped()
+            + assignments.stats().dropped()
+            + bids_dropped,
+    )
 }
 
 /// The robot's state between frames.
@@ -224,6 +290,8 @@ struct Robot {
     latency: Option<(u32, u64)>,
     /// The newest assignment received, not yet in force.
     pending: Option<Pending>,
+    /// Under CBBA: the fire its bundle holds and where it is, decided this tick.
+    cbba_target: Option<(u32, Point)>,
 }
 
 /// An assignment received for a later frame.
@@ -255,6 +323,7 @@ impl Robot {
             goal: None,
             latency: None,
             pending: None,
+            cbba_target: None,
         }
     }
 
@@ -314,6 +383,17 @@ impl Robot {
                 position: point(g.position),
             },
             (Policy::Planner, None) => Order::None { epoch: self.epoch },
+            // A round per tick: each tick's decision is the newest order.
+            (Policy::Cbba, _) => match self.cbba_target {
+                Some((fire, position)) => Order::Goal {
+                    epoch: self.last_tick + 1,
+                    fire,
+                    position,
+                },
+                None => Order::None {
+                    epoch: self.last_tick + 1,
+                },
+            },
         }
     }
 

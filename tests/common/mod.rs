@@ -132,3 +132,4 @@ pub fn orchestrator_in(dir: tempfile::TempDir, args: &[&str], limit: Duration) -
     }
     run
 }
+pub mod hosts;

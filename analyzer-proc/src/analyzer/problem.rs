@@ -11,10 +11,10 @@ use bus::{
 use serde::{Deserialize, Serialize};
 
 use super::Analyzer;
-use crate::config::{EffectModel, GoalValue, Objective};
-use crate::estimate::{beta_mean, mean_logistic};
+use crate::config::Objective;
+use crate::estimate::beta_mean;
 use crate::goals::Goal;
-use crate::resources::Battery;
+use crate::model::{self, Pair};
 
 /// Why a (robot, goal) pair is left out of the problem.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -152,12 +152,12 @@ impl Analyzer {
     pub fn required_rate(&self, fire: u32) -> Option<f64> {
         let t = self.goals.threat(fire)?;
         let g = self.growth_rate(t.fire_type);
-        let i = t.intensity;
-        let s = self.config.suppression;
-        let steepest = if i >= 0.5 { 0.25 } else { i * (1.0 - i) };
-        let hold = (g * steepest).max(0.0);
-        let finish = (i - s.out_below).max(0.0) / self.arena.horizon;
-        Some((hold + finish) / s.step)
+        Some(model::required_rate(
+            &self.config,
+            self.arena.horizon,
+            t.intensity,
+            g,
+        ))
     }
 
     /// The model's numbers for robot `robot` working fire `fire` (one of its goals), or why the
@@ -169,75 +169,30 @@ impl Analyzer {
             .ok_or(Ineligible::UnknownRobot)?;
         let threat = self.goals.threat(fire).ok_or(Ineligible::UnknownThreat)?;
         let kind = self.arena.kind(r.kind).ok_or(Ineligible::UnknownRobot)?;
-        let battery = Battery::new(&self.arena, &self.config);
-        if r.battery <= battery.reserve(r) {
-            return Err(Ineligible::Depleted);
-        }
-        let path_m = self
-            .arena
-            .path_length(r.kind, fire, r.position)
-            .ok_or(Ineligible::Unreachable)?;
-        let horizon = self.arena.horizon;
-        let drive_m = (path_m - threat.radius - kind.suppress_range).max(0.0);
-        let travel_ticks = if drive_m <= 0.0 {
-            0.0
-        } else if kind.speed > 0.0 {
-            drive_m / (kind.speed * self.arena.dt)
-        } else {
-            return Err(Ineligible::BeyondHorizon);
-        };
-        if travel_ticks >= horizon {
-            return Err(Ineligible::BeyondHorizon);
-        }
-        let trip = battery.trip(kind, drive_m);
-        let battery_ticks = battery.work_ticks(r, kind, trip)?;
-        let work_ticks = (horizon - travel_ticks).min(battery_ticks);
-        if work_ticks < 1.0 {
-            return Err(Ineligible::Battery);
-        }
-        let performance = (work_ticks / horizon).clamp(0.0, 1.0);
-        let quality = self.robot_quality(robot, threat.fire_type).unwrap_or(0.0);
-        if quality <= 0.0 {
-            return Err(Ineligible::NoChance);
-        }
         let shares = f64::from(threat.goals.len().max(1) as u32);
-        let required_rate = self.required_rate(fire).unwrap_or(0.0) / shares;
-        let effect = match self.config.effect_model {
-            EffectModel::RateShare => quality * performance / required_rate.max(1.0),
-            EffectModel::Probability => quality * performance,
-        }
-        .clamp(0.0, 1.0);
-        let cost = trip + kind.drain_per_suppress * work_ticks;
-        Ok(Assessment {
-            path_m,
-            drive_m,
-            travel_ticks,
-            work_ticks,
-            performance,
-            quality,
-            required_rate,
-            effect,
-            cost,
-        })
+        let pair = Pair {
+            battery: r.battery,
+            path_m: self.arena.path_length(r.kind, fire, r.position),
+            radius: threat.radius,
+            quality: self.robot_quality(robot, threat.fire_type).unwrap_or(0.0),
+            required_rate: self.required_rate(fire).unwrap_or(0.0) / shares,
+        };
+        model::assess(&self.config, kind, self.arena.horizon, self.arena.dt, &pair)
     }
 
     /// The value `w_j` of one goal of fire `fire` (see the crate docs).
     pub fn goal_weight(&self, fire: u32) -> Option<f64> {
         let t = self.goals.threat(fire)?;
         let danger = self.config.fire_types.get(t.fire_type as usize)?.danger;
-        let shares = t.goals.len().max(1) as f64;
-        let value = match self.config.goal_value {
-            GoalValue::Damage => {
-                danger
-                    * mean_logistic(
-                        t.intensity,
-                        self.growth_rate(t.fire_type),
-                        self.arena.horizon,
-                    )
-            }
-            GoalValue::Paper => self.occurrence.probability(t.fire_type as usize) * danger,
-        };
-        Some(value / shares)
+        Some(model::goal_value(
+            &self.config,
+            self.arena.horizon,
+            danger,
+            t.intensity,
+            self.growth_rate(t.fire_type),
+            self.occurrence.probability(t.fire_type as usize),
+            t.goals.len(),
+        ))
     }
 
     /// Builds the problem of the next epoch (epochs count from 1) from the lists as of `tick`,

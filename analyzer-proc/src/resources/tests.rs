@@ -1,8 +1,9 @@
 use bus::{ControllerStatus, ReportKind};
 
-use super::{Battery, Resources};
+use super::Resources;
 use crate::Ineligible;
 use crate::arena::Arena;
+use crate::model;
 use crate::testing::*;
 
 #[test]
@@ -88,27 +89,29 @@ fn the_resource_list_reads_every_robot_against_its_reserve() {
 fn the_battery_pays_for_the_trip_with_its_margin_and_then_the_work() {
     let cfg = config(); // reserve 2 %, trip margin 10 %
     let arena = Arena::new(&cfg, &paper_map()).unwrap();
-    let battery = Battery::new(&arena, &cfg);
     let kind = *arena.kind(0).unwrap(); // water: 300, 1 per metre, 0.3 per tick of work
     let mut a = analyzer();
     let mut r = report(0, 0, 0, (10.0, 10.0));
     r.battery = 50.0;
     a.observe(&r).unwrap();
     let robot = a.robot(0).unwrap();
-    let trip = battery.trip(&kind, 20.0);
+    let trip = model::trip_energy(&kind, 20.0);
     assert_eq!(trip, 20.0);
     let spare = 50.0 - 6.0 - 1.1 * 20.0;
-    let ticks = battery.work_ticks(robot, &kind, trip).unwrap();
+    let ticks = model::work_ticks(&cfg, &kind, robot.battery, trip).unwrap();
     assert!((ticks - spare / f64::from(0.3f32)).abs() < 1e-9, "{ticks}");
     // 41 m: 45.1 with the margin, more than the 44 above the reserve.
     assert_eq!(
-        battery.work_ticks(robot, &kind, battery.trip(&kind, 41.0)),
+        model::work_ticks(&cfg, &kind, robot.battery, model::trip_energy(&kind, 41.0)),
         Err(Ineligible::Battery)
     );
     // A kind that spends nothing on the work works as long as the horizon lets it.
-    let free = super::Kind {
+    let free = model::Kind {
         drain_per_suppress: 0.0,
         ..kind
     };
-    assert_eq!(battery.work_ticks(robot, &free, trip), Ok(f64::INFINITY));
+    assert_eq!(
+        model::work_ticks(&cfg, &free, robot.battery, trip),
+        Ok(f64::INFINITY)
+    );
 }

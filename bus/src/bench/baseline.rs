@@ -139,7 +139,7 @@ pub struct RawSender<T: MessageTopic<Msg = ProbeHeader>> {
 impl<T: MessageTopic<Msg = ProbeHeader>> RawSender<T> {
     /// A raw publisher and notifier on `T`'s services.
     pub fn new(bus: &Bus) -> Result<Self, BusError> {
-        let port = services::open_message::<T>(bus.node(), bus.config())?
+        let port = services::open_message::<T>(bus.node(), bus.config(), 0)?
             .publisher_builder()
             .create()
             .map_err(|e| setup_err(format!("create raw publisher on `{}`", T::NAME), e))?;
@@ -172,7 +172,7 @@ pub struct RawReceiver<T: MessageTopic<Msg = ProbeHeader>> {
 impl<T: MessageTopic<Msg = ProbeHeader>> RawReceiver<T> {
     /// A raw subscriber and listener on `T`'s services.
     pub fn new(bus: &Bus) -> Result<Self, BusError> {
-        let port = services::open_message::<T>(bus.node(), bus.config())?
+        let port = services::open_message::<T>(bus.node(), bus.config(), 0)?
             .subscriber_builder()
             .create()
             .map_err(|e| setup_err(format!("create raw subscriber on `{}`", T::NAME), e))?;

@@ -6,6 +6,7 @@ use serde::Serialize;
 
 use crate::config::{PlannerChoice, RunConfig};
 use crate::error::RunError;
+use crate::faults::FaultPlan;
 use crate::report::{OutputError, Report, write_atomic};
 use crate::run::run;
 use crate::scenario::Scenario;
@@ -34,9 +35,29 @@ impl Contender {
             Contender::Policy(PlannerChoice::Fips),
             Contender::Policy(PlannerChoice::FipsNomem),
             Contender::Policy(PlannerChoice::Greedy),
+            Contender::Policy(PlannerChoice::Cbba),
             Contender::Policy(PlannerChoice::Nearest),
             Contender::NoRobots,
         ]
+    }
+
+    /// The contenders named in `names`, in table order; every contender if `names` is empty.
+    pub fn select(names: &[String]) -> Result<Vec<Contender>, String> {
+        let all = Self::all();
+        if let Some(bad) = names
+            .iter()
+            .find(|n| all.iter().all(|c| c.name() != n.as_str()))
+        {
+            let known: Vec<&str> = all.iter().map(|c| c.name()).collect();
+            return Err(format!(
+                "unknown policy `{bad}`, expected one of {}",
+                known.join(", ")
+            ));
+        }
+        Ok(all
+            .into_iter()
+            .filter(|c| names.is_empty() || names.iter().any(|n| n == c.name()))
+            .collect())
     }
 }
 
@@ -92,6 +113,10 @@ pub struct Row {
     pub solve_p99_ms: Spread,
     /// Tick time p50 per run, milliseconds.
     pub tick_p50_ms: Spread,
+    /// CBBA: bids messages per robot per tick, per run (absent for the other policies).
+    pub messages_per_robot_tick: Option<Spread>,
+    /// Goals lost over the runs (a dead robot's goal never taken over while its fire burned).
+    pub goals_lost: u64,
 }
 
 /// `compare.json`.
@@ -103,6 +128,10 @@ pub struct Comparison {
     pub ticks: u32,
     /// Robots per run.
     pub robots: u32,
+    /// `--chaos`: the fraction of the robots SIGKILLed in every run with robots.
+    pub chaos: Option<f64>,
+    /// `--comm-range` of the CBBA runs, metres (`None`: unlimited).
+    pub comm_range_m: Option<f64>,
     /// One row per contender.
     pub rows: Vec<Row>,
     /// Paired difference of the prevented fraction, FIPS minus nearest, per seed.
@@ -110,6 +139,10 @@ pub struct Comparison {
     /// True if FIPS beats nearest by more than twice the standard error of the paired
     /// difference (seed noise).
     pub fips_beats_nearest: Option<bool>,
+    /// Paired difference of the prevented fraction, CBBA minus nearest, per seed.
+    pub cbba_minus_nearest: Option<Spread>,
+    /// CBBA's prevented fraction as a fraction of FIPS's, per seed.
+    pub cbba_over_fips: Option<Spread>,
 }
 
 /// What a comparison needs.
@@ -125,6 +158,10 @@ pub struct CompareConfig {
     pub out_dir: PathBuf,
     /// The run settings every run shares (scenario, planner and out_dir are set per run).
     pub base: RunConfig,
+    /// SIGKILL this fraction of the robots of every run with robots, at ticks drawn from the
+    /// window, seeded by the run's seed (`run --chaos`): every policy loses the same robots at
+    /// the same ticks.
+    pub chaos: Option<(f64, std::ops::Range<u32>)>,
 }
 
 /// Runs every contender on every seed (runs one after another: each is a swarm of processes
@@ -148,7 +185,13 @@ pub fn compare(
                 Contender::Policy(_) => None,
             };
             let scenario = config.scenario.with_overrides(robots, None, Some(seed))?;
+            let faults = match (contender, &config.chaos) {
+                (Contender::Policy(_), Some((fraction, window))) => FaultPlan::default()
+                    .with_chaos(*fraction, scenario.fleet().count, window.clone(), seed),
+                _ => config.base.faults.clone(),
+            };
             let run_config = RunConfig {
+                faults,
                 scenario,
                 out_dir: config
                     .out_dir
@@ -180,6 +223,11 @@ pub fn compare(
             wall_s: col(&|r| Some(r.wall_s)),
             solve_p99_ms: col(&|r| (r.planner.epochs > 0).then_some(r.planner.solve_ms.p99)),
             tick_p50_ms: col(&|r| Some(r.tick_ms.p50)),
+            messages_per_robot_tick: reports
+                .iter()
+                .all(|r| r.cbba.is_some())
+                .then(|| col(&|r| r.cbba.as_ref().map(|c| c.messages_per_robot_tick))),
+            goals_lost: reports.iter().map(|r| u64::from(r.goals_lost)).sum(),
         });
         by_policy.push((contender, prevented));
     }
@@ -189,16 +237,14 @@ pub fn compare(
             .find(|(k, _)| *k == c)
             .map(|(_, v)| v.clone())
     };
-    let paired = match (
-        find(Contender::Policy(PlannerChoice::Fips)),
-        find(Contender::Policy(PlannerChoice::Nearest)),
-    ) {
-        (Some(f), Some(n)) => {
-            let d: Vec<f64> = f.iter().zip(&n).map(|(a, b)| a - b).collect();
-            Some(Spread::of(&d))
-        }
-        _ => None,
+    let pair = |a: PlannerChoice, b: PlannerChoice, f: fn(f64, f64) -> f64| {
+        let (a, b) = (find(Contender::Policy(a))?, find(Contender::Policy(b))?);
+        let d: Vec<f64> = a.iter().zip(&b).map(|(x, y)| f(*x, *y)).collect();
+        Some(Spread::of(&d))
     };
+    let paired = pair(PlannerChoice::Fips, PlannerChoice::Nearest, |a, b| a - b);
+    let cbba_minus_nearest = pair(PlannerChoice::Cbba, PlannerChoice::Nearest, |a, b| a - b);
+    let cbba_over_fips = pair(PlannerChoice::Cbba, PlannerChoice::Fips, |a, b| a / b);
     let beats = paired.map(|d| {
         let se = d.std / (seeds.len() as f64).sqrt();
         d.mean > 2.0 * se && d.mean > 0.0
@@ -207,9 +253,13 @@ pub fn compare(
         scenario: config.scenario.name().to_string(),
         ticks: config.scenario.ticks(),
         robots: config.scenario.fleet().count,
+        chaos: config.chaos.as_ref().map(|(f, _)| *f),
+        comm_range_m: config.base.cbba.comm_range,
         rows,
         fips_minus_nearest: paired,
         fips_beats_nearest: beats,
+        cbba_minus_nearest,
+        cbba_over_fips,
     };
     std::fs::create_dir_all(&config.out_dir).map_err(|source| OutputError {
         path: config.out_dir.clone(),
@@ -227,15 +277,19 @@ pub fn compare(
 /// The comparison as a Markdown table.
 pub fn table(c: &Comparison) -> String {
     let mut out = format!(
-        "{} — {} robots, {} ticks, {} seeds\n\n| policy | prevented fraction | fires removed | ticks to removal | wall s | solve p99 ms | tick p50 ms |\n|---|---|---|---|---|---|---|\n",
+        "{} — {} robots, {} ticks, {} seeds{}{}\n\n| policy | prevented fraction | fires removed | ticks to removal | wall s | solve p99 ms | tick p50 ms | messages / robot / tick | goals lost |\n|---|---|---|---|---|---|---|---|---|\n",
         c.scenario,
         c.robots,
         c.ticks,
-        c.rows.first().map_or(0, |r| r.seeds.len())
+        c.rows.first().map_or(0, |r| r.seeds.len()),
+        c.chaos
+            .map_or(String::new(), |f| format!(", chaos {f} (robots SIGKILLed)")),
+        c.comm_range_m
+            .map_or(String::new(), |m| format!(", cbba comm range {m} m")),
     );
     for r in &c.rows {
         out.push_str(&format!(
-            "| {} | {:.3} ± {:.3} | {:.1} / {:.1} | {} | {:.1} | {} | {:.2} |\n",
+            "| {} | {:.3} ± {:.3} | {:.1} / {:.1} | {} | {:.1} | {} | {:.2} | {} | {} |\n",
             r.policy,
             r.prevented_fraction.mean,
             r.prevented_fraction.std,
@@ -256,6 +310,9 @@ pub fn table(c: &Comparison) -> String {
                 "–".into()
             },
             r.tick_p50_ms.mean,
+            r.messages_per_robot_tick
+                .map_or("–".into(), |m| format!("{:.2}", m.mean)),
+            r.goals_lost,
         ));
     }
     if let (Some(d), Some(beats)) = (c.fips_minus_nearest, c.fips_beats_nearest) {
@@ -264,6 +321,18 @@ pub fn table(c: &Comparison) -> String {
             d.mean,
             d.std,
             if beats { "beyond" } else { "NOT beyond" }
+        ));
+    }
+    if let Some(d) = c.cbba_minus_nearest {
+        out.push_str(&format!(
+            "cbba − nearest, paired by seed: {:+.3} ± {:.3} (std)\n",
+            d.mean, d.std
+        ));
+    }
+    if let Some(r) = c.cbba_over_fips {
+        out.push_str(&format!(
+            "cbba / fips, paired by seed: {:.3} ± {:.3} (std)\n",
+            r.mean, r.std
         ));
     }
     out

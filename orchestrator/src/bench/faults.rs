@@ -145,6 +145,7 @@ impl FaultKind {
             (_, FaultSignal::Stop) => format!(
                 "no answer within the tick timeout ({tick_timeout_ms:.0} ms): the bound by design"
             ),
+            (_, FaultSignal::Lost) => "its host's Zenoh session closed or its lease ran out".into(),
         }
     }
 

@@ -7,7 +7,7 @@ use bus::{NONE, PresenceRole, PresenceState, ReportKind, Wake};
 
 use super::Lockstep;
 use super::crew::Liveness;
-use super::gate::Sleep;
+use super::gate::{MissedAnswer, Sleep};
 use crate::error::RunError;
 use crate::swarm::Role;
 use crate::wire;
@@ -30,16 +30,20 @@ impl Lockstep<'_> {
             self.crew.robots_up(),
             self.crew.analyzer() == Liveness::Up,
         );
+        self.open_recorder_gate(tick);
         loop {
             self.take_reports(tick)?;
             self.take_status(tick)?;
             self.take_assignments(tick)?;
             self.take_hellos(tick)?;
+            self.take_recorder(tick)?;
             let now = Instant::now();
             if self.gate.closes(now, self.newest_epoch) {
                 return Ok(());
             }
-            if self.gate.reap_due(now, self.swarm.child_event()) && self.reap(tick) {
+            if self.gate.reap_due(now, self.swarm.child_event())
+                && (self.reap(tick) | self.take_remote(tick))
+            {
                 let crew = &self.crew;
                 self.gate.recount(
                     |id| crew.robot(id) == Liveness::Up,
@@ -120,16 +124,39 @@ impl Lockstep<'_> {
                 });
                 return;
             }
+            // An answer to a tick not reached yet, or an epoch far past the clock: taken, it
+            // would hide the real assignments that follow.
+            let ahead = if h.tick > u64::from(tick) {
+                Err(bus::Rejection::Ahead {
+                    field: "assignment.tick",
+                })
+            } else {
+                bus::check_not_ahead("assignment.epoch", h.epoch, u64::from(tick))
+            };
+            if let Err(why) = ahead {
+                assignments.reject(why);
+                return;
+            }
             // Only a whole, valid assignment moves the epoch on (a malformed one with a far
             // epoch must not hide the real ones that follow).
             let Ok(orders) = view.entries() else { return };
+            // Every order names one of the assignment's goals, as the robots check.
+            let goals = h.goals();
+            if orders
+                .iter()
+                .any(|o| o.goal != bus::NONE && goals.get(o.goal as usize).is_none())
+            {
+                assignments.reject(bus::Rejection::OutOfRange {
+                    field: "order.goal",
+                });
+                return;
+            }
             *newest = h.epoch;
             m.planner_rejected = m.planner_rejected.max(h.rejected);
             m.planner_dropped = m.planner_dropped.max(h.dropped);
             m.epochs += 1;
             m.memory_hits += u64::from(h.memory_hit != 0);
             m.solve.record_us(h.solve_us);
-            let goals = h.goals();
             let fires = orders
                 .iter()
                 .map(|o| goals.get(o.goal as usize).map(|g| g.fire));
@@ -147,7 +174,8 @@ impl Lockstep<'_> {
             let role = match p.role {
                 PresenceRole::ANALYZER => Role::Analyzer,
                 PresenceRole::PLANNER => Role::Planner,
-                // The port's validation rejected and counted any other role.
+                // The orchestrator's own bye at the end of an observed run; the port's
+                // validation rejected and counted any unknown role.
                 PresenceRole(_) => return,
             };
             rejoined |= p.state == PresenceState::HELLO && crew.hello(role, tick);
@@ -164,7 +192,8 @@ impl Lockstep<'_> {
     }
 
     /// Counts who missed the closed tick; a process that was up and missed it is hung (not
-    /// waited for until it answers again). A robot that did not answer stands still.
+    /// waited for until it answers again). A robot that did not answer stands still under the
+    /// lockstep clock and keeps its last command under the realtime clock (the gate's rule).
     pub(super) fn judge_missed(&mut self, tick: u32) {
         let now = Instant::now();
         let missed = self.gate.missed(self.newest_epoch);
@@ -176,11 +205,21 @@ impl Lockstep<'_> {
             self.m.planner_missed += 1;
             self.crew.missed(Role::Planner, tick, now);
         }
+        let running = self.crew.robots_running() as u64;
+        let keep_driving = self.gate.missed_answer() == MissedAnswer::KeepLastCommand;
+        let mut late = 0;
         for id in self.gate.unanswered() {
+            if self.crew.robot(id) != Liveness::Down {
+                late += 1;
+            }
             if self.crew.missed(Role::Robot(id as u32), tick, now) {
                 self.m.missed_ticks += 1;
             }
-            self.commands[id] = RobotCommand::idle(id as u32);
+            if !keep_driving {
+                self.commands[id] = RobotCommand::idle(id as u32);
+            }
         }
+        self.m.robot_ticks += running;
+        self.m.robot_ticks_late += late;
     }
 }

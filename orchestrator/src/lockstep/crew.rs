@@ -44,6 +44,8 @@ pub(crate) struct Crew {
     robots: Vec<Liveness>,
     analyzer: Liveness,
     planner: Liveness,
+    /// Down unless the run is recorded or watched and the recorder said hello.
+    recorder: Liveness,
     injected: Vec<Injected>,
     restarts: BTreeMap<Role, u32>,
     /// Restarts waiting for their backoff.
@@ -53,25 +55,36 @@ pub(crate) struct Crew {
     /// The fire each robot works on in the assignment in force.
     assigned: Vec<Option<u32>>,
     orphans: Vec<Orphan>,
+    /// Hosts lost during the run: faults found, not injected.
+    hosts_lost: Vec<FaultRecord>,
+    /// Goals that robots held when they died, over the run.
+    orphaned: u32,
 }
 
 impl Crew {
-    /// `robots` robots and the Analyzer, all up; the planner up if the run has one.
-    pub(crate) fn new(robots: usize, has_planner: bool) -> Self {
+    /// `robots` robots, all up; the Analyzer and the planner up if the run has them.
+    pub(crate) fn new(robots: usize, has_analyzer: bool, has_planner: bool) -> Self {
         Self {
             robots: vec![Liveness::Up; robots],
-            analyzer: Liveness::Up,
+            analyzer: if has_analyzer {
+                Liveness::Up
+            } else {
+                Liveness::Down
+            },
             planner: if has_planner {
                 Liveness::Up
             } else {
                 Liveness::Down
             },
+            recorder: Liveness::Down,
             injected: Vec::new(),
             restarts: BTreeMap::new(),
             due: Vec::new(),
             starting: Vec::new(),
             assigned: vec![None; robots],
             orphans: Vec::new(),
+            hosts_lost: Vec::new(),
+            orphaned: 0,
         }
     }
 
@@ -86,6 +99,20 @@ impl Crew {
 
     pub(crate) fn planner(&self) -> Liveness {
         self.planner
+    }
+
+    pub(crate) fn recorder(&self) -> Liveness {
+        self.recorder
+    }
+
+    /// The recorder said hello: it takes part from frame 0 on.
+    pub(crate) fn recorder_started(&mut self) {
+        self.recorder = Liveness::Up;
+    }
+
+    /// The fire each robot works on in the assignment in force, by robot id.
+    pub(crate) fn assigned(&self) -> &[Option<u32>] {
+        &self.assigned
     }
 
     /// Robots that answer every tick.
@@ -103,6 +130,7 @@ impl Crew {
             Role::Robot(id) => self.robots.get_mut(id as usize),
             Role::Analyzer => Some(&mut self.analyzer),
             Role::Planner => Some(&mut self.planner),
+            Role::Recorder => Some(&mut self.recorder),
             Role::Orchestrator => None,
         }
     }
@@ -173,11 +201,7 @@ impl Crew {
             *l = Liveness::Down;
         }
         match role {
-            Role::Robot(id) => {
-                if let Some(fire) = self.assigned.get_mut(id as usize).and_then(Option::take) {
-                    self.orphans.push(Orphan { fire, since: tick });
-                }
-            }
+            Role::Robot(id) => self.orphan(id, tick),
             Role::Analyzer | Role::Planner => {
                 self.starting.retain(|r| *r != role);
                 let done = self.restarts.get(&role).copied().unwrap_or(0);
@@ -185,8 +209,44 @@ impl Crew {
                     self.due.push((role, now + wait));
                 }
             }
-            Role::Orchestrator => {}
+            // What the recorder missed cannot be had again: the run goes on unrecorded.
+            Role::Recorder | Role::Orchestrator => {}
         }
+    }
+
+    /// Robot `id` ran on another host and its process ended there at `tick`: down, its fault
+    /// detected, its goal orphaned, as for a local robot's death.
+    pub(crate) fn robot_lost(&mut self, id: u32, tick: u32, now: Instant) {
+        let role = Role::Robot(id);
+        self.detected(role, tick, now);
+        if let Some(l) = self.liveness_mut(role) {
+            *l = Liveness::Down;
+        }
+        self.orphan(id, tick);
+    }
+
+    /// Robot `id`'s goal, if it had one, is orphaned from `tick`.
+    fn orphan(&mut self, id: u32, tick: u32) {
+        if let Some(fire) = self.assigned.get_mut(id as usize).and_then(Option::take) {
+            self.orphans.push(Orphan { fire, since: tick });
+            self.orphaned += 1;
+        }
+    }
+
+    /// A host was lost at `tick` with its `robots`: each is lost as if its process had ended,
+    /// and the loss is a fault of its own (`record`), recovered by the first assignment after
+    /// it (which gives the orphaned goals to live robots).
+    pub(crate) fn host_lost(
+        &mut self,
+        record: FaultRecord,
+        robots: &[u32],
+        tick: u32,
+        now: Instant,
+    ) {
+        for &id in robots {
+            self.robot_lost(id, tick, now);
+        }
+        self.hosts_lost.push(record);
     }
 
     /// A restart is waiting for its backoff or for the new process's hello.
@@ -249,11 +309,23 @@ impl Crew {
         for role in dead {
             self.recovered(role, tick);
         }
+        for host in self
+            .hosts_lost
+            .iter_mut()
+            .filter(|h| h.recovered_tick.is_none())
+        {
+            host.recovered_tick = Some(tick);
+        }
     }
 
     /// Orphaned goals whose fire went out are no longer at stake.
     pub(crate) fn forget_extinguished(&mut self, burning: impl Fn(u32) -> bool) {
         self.orphans.retain(|o| burning(o.fire));
+    }
+
+    /// Goals robots held when they died, over the run (reassigned or not).
+    pub(crate) fn goals_orphaned(&self) -> u32 {
+        self.orphaned
     }
 
     /// Goals orphaned by a robot's death, never reassigned, whose fire still burned an epoch
@@ -275,7 +347,12 @@ impl Crew {
 
     /// Every injected fault with what was seen of it.
     pub(crate) fn into_faults(self) -> Vec<FaultRecord> {
-        self.injected.into_iter().map(|f| f.record).collect()
+        let hosts = self.hosts_lost;
+        self.injected
+            .into_iter()
+            .map(|f| f.record)
+            .chain(hosts)
+            .collect()
     }
 
     /// Marks the open fault on `role` detected at `tick` (the first detection counts).
@@ -329,7 +406,7 @@ mod tests {
     #[test]
     fn a_hung_robot_is_detected_when_it_misses_and_recovers_when_it_answers() {
         let t0 = Instant::now();
-        let mut crew = Crew::new(3, true);
+        let mut crew = Crew::new(3, true, true);
         crew.injected(
             Role::Robot(1),
             record(Role::Robot(1), FaultSignal::Stop, 4),
@@ -358,7 +435,7 @@ mod tests {
     #[test]
     fn a_dead_robots_goal_is_orphaned_until_a_live_robot_has_its_fire() {
         let t0 = Instant::now();
-        let mut crew = Crew::new(3, true);
+        let mut crew = Crew::new(3, true, true);
         crew.take_assignment([Some(7), Some(8), None].into_iter(), 2);
         crew.injected(
             Role::Robot(0),
@@ -375,12 +452,36 @@ mod tests {
         // Robot 2 takes fire 7 at tick 6: reassigned, and robot 0's loss is recovered.
         crew.take_assignment([None, Some(8), Some(7)].into_iter(), 6);
         assert_eq!(crew.goals_lost(100, 10), 0);
+        assert_eq!(crew.goals_orphaned(), 1);
         assert_eq!(faults(crew), [(Some(5), Some(6))]);
     }
 
     #[test]
+    fn a_lost_hosts_robots_are_lost_and_its_fault_recovers_with_the_next_assignment() {
+        let t0 = Instant::now();
+        let mut crew = Crew::new(4, true, true);
+        crew.take_assignment([Some(7), None, Some(8), Some(9)].into_iter(), 2);
+        let mut host = FaultRecord::sent(Role::Robot(2), 42, FaultSignal::Lost, 5);
+        host.target = "host:b".into();
+        host.detected_tick = Some(5);
+        crew.host_lost(host, &[2, 3], 5, t0);
+        assert_eq!(crew.robot(2), Liveness::Down);
+        assert_eq!(crew.robot(3), Liveness::Down);
+        assert_eq!(crew.robots_up(), 2);
+        assert!(!crew.restarting());
+        assert_eq!(crew.goals_lost(100, 10), 2, "fires 8 and 9 are orphaned");
+        // The survivors take fires 8 and 9 at tick 6: nothing lost, the host recovered.
+        crew.take_assignment([Some(8), Some(9), None, None].into_iter(), 6);
+        assert_eq!(crew.goals_lost(100, 10), 0);
+        let faults = crew.into_faults();
+        assert_eq!(faults.len(), 1);
+        assert_eq!(faults[0].target, "host:b");
+        assert_eq!(faults[0].recovered_tick, Some(6));
+    }
+
+    #[test]
     fn an_orphaned_goal_whose_fire_went_out_is_not_lost() {
-        let mut crew = Crew::new(2, true);
+        let mut crew = Crew::new(2, true, true);
         crew.take_assignment([Some(3), Some(4)].into_iter(), 0);
         let now = Instant::now();
         crew.ended(Role::Robot(0), false, 1, now, &on_failure());
@@ -395,7 +496,7 @@ mod tests {
     #[test]
     fn a_dead_analyzer_is_restarted_after_its_backoff_and_back_on_its_hello() {
         let t0 = Instant::now();
-        let mut crew = Crew::new(1, true);
+        let mut crew = Crew::new(1, true, true);
         crew.injected(
             Role::Analyzer,
             record(Role::Analyzer, FaultSignal::Kill, 3),
@@ -424,7 +525,7 @@ mod tests {
     #[test]
     fn a_restart_that_never_says_hello_is_given_up() {
         let now = Instant::now();
-        let mut crew = Crew::new(1, true);
+        let mut crew = Crew::new(1, true, true);
         crew.ended(Role::Planner, false, 3, now, &on_failure());
         let due = crew.take_due(now + Duration::from_secs(1));
         assert_eq!(due, [Role::Planner]);
@@ -440,7 +541,7 @@ mod tests {
     #[test]
     fn a_robot_that_says_bye_is_down_and_its_fault_detected() {
         let now = Instant::now();
-        let mut crew = Crew::new(2, false);
+        let mut crew = Crew::new(2, true, false);
         assert_eq!(crew.planner(), Liveness::Down, "no planner in this run");
         crew.injected(
             Role::Robot(1),

@@ -6,6 +6,10 @@
 //! if the Analyzer's answer says a problem went out while the planner is up, the planner's
 //! assignment for it. Under the lockstep clock it closes when all of them are in or the tick
 //! bound passed; under the realtime clock at `dt` after the tick began, answers or not.
+//!
+//! A recorded lockstep run also waits for the recorder to have taken the tick's frame (and with
+//! it every earlier sample) out of shared memory: no queue then holds more than the samples of
+//! two ticks, so none overflows and the recording is lossless.
 
 use std::time::{Duration, Instant};
 
@@ -43,6 +47,15 @@ pub(crate) struct Missed {
     pub planner: bool,
 }
 
+/// What a robot that missed a tick does in it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum MissedAnswer {
+    /// Stands still.
+    StandStill,
+    /// Keeps the last command it sent in time.
+    KeepLastCommand,
+}
+
 /// The answers of one tick.
 #[derive(Debug)]
 pub(crate) struct Gate {
@@ -58,6 +71,10 @@ pub(crate) struct Gate {
     /// The epoch of the problem the Analyzer published this tick, while its assignment is
     /// awaited.
     awaited_epoch: Option<u64>,
+    /// The tick whose frame the recorder must have taken, while it is awaited.
+    recorder_awaited: Option<u64>,
+    /// The newest frame the recorder has taken.
+    recorder_took: Option<u64>,
     deadline: Instant,
     last_reap: Instant,
 }
@@ -81,6 +98,8 @@ impl Gate {
             analyzer_awaited: false,
             analyzer_done: true,
             awaited_epoch: None,
+            recorder_awaited: None,
+            recorder_took: None,
             deadline: now,
             last_reap: now,
         }
@@ -100,6 +119,7 @@ impl Gate {
         self.analyzer_awaited = analyzer_up;
         self.analyzer_done = !analyzer_up;
         self.awaited_epoch = None;
+        self.recorder_awaited = None;
         self.deadline = match self.clock {
             ClockMode::Lockstep => sent + self.tick_timeout,
             ClockMode::Realtime => started + self.period,
@@ -159,9 +179,37 @@ impl Gate {
         self.awaited_epoch.is_none_or(|e| newest_epoch >= e)
     }
 
+    /// The open tick `tick` waits for the recorder to take its frame.
+    pub(crate) fn await_recorder(&mut self, tick: u64) {
+        self.recorder_awaited = Some(tick);
+    }
+
+    /// The recorder has taken every sample up to the frame of `tick`.
+    pub(crate) fn recorder_took(&mut self, tick: u64) {
+        self.recorder_took = Some(self.recorder_took.map_or(tick, |t| t.max(tick)));
+    }
+
+    /// The recorder is gone (or hung): it is no longer waited for.
+    pub(crate) fn recorder_gone(&mut self) {
+        self.recorder_awaited = None;
+    }
+
+    fn recorder_done(&self) -> bool {
+        self.recorder_awaited
+            .is_none_or(|t| self.recorder_took.is_some_and(|took| took >= t))
+    }
+
+    /// The recorder was awaited and has not taken the closed tick's frame.
+    pub(crate) fn recorder_missed(&self) -> bool {
+        !self.recorder_done()
+    }
+
     /// Every awaited answer is in, given the newest assignment epoch seen.
     pub(crate) fn all_in(&self, newest_epoch: u64) -> bool {
-        self.outstanding == 0 && self.analyzer_done && self.planner_done(newest_epoch)
+        self.outstanding == 0
+            && self.analyzer_done
+            && self.planner_done(newest_epoch)
+            && self.recorder_done()
     }
 
     /// The tick may close at `now`: all answers are in (lockstep clock) or the deadline
@@ -189,7 +237,7 @@ impl Gate {
                 .saturating_sub(now - self.last_reap)
                 .max(MIN_SLEEP),
         );
-        if self.analyzer_done && self.planner_done(newest_epoch) {
+        if self.analyzer_done && self.planner_done(newest_epoch) && self.recorder_done() {
             Sleep::Reports {
                 slice,
                 rings: self.outstanding.max(1) as u32,
@@ -211,6 +259,16 @@ impl Gate {
     /// that was up is hung from now on).
     pub(crate) fn unanswered(&self) -> impl Iterator<Item = usize> + '_ {
         (0..self.answered.len()).filter(|&i| !self.answered[i])
+    }
+
+    /// What a robot that did not answer does this tick: under the lockstep clock it stands
+    /// still (the world waited for it as long as it could); under the realtime clock it keeps
+    /// its last command, as a real robot keeps driving while its computer is late.
+    pub(crate) fn missed_answer(&self) -> MissedAnswer {
+        match self.clock {
+            ClockMode::Lockstep => MissedAnswer::StandStill,
+            ClockMode::Realtime => MissedAnswer::KeepLastCommand,
+        }
     }
 
     /// Robots that answered this tick.
@@ -379,6 +437,14 @@ mod tests {
     }
 
     #[test]
+    fn a_late_robot_stands_still_in_lockstep_and_keeps_driving_in_realtime() {
+        let (gate, _) = opened(ClockMode::Lockstep);
+        assert_eq!(gate.missed_answer(), MissedAnswer::StandStill);
+        let (gate, _) = opened(ClockMode::Realtime);
+        assert_eq!(gate.missed_answer(), MissedAnswer::KeepLastCommand);
+    }
+
+    #[test]
     fn the_orchestrator_looks_for_the_dead_every_slice_or_on_a_child_event() {
         let (mut gate, t0) = opened(ClockMode::Lockstep);
         let sent = t0 + ms(1);
@@ -425,6 +491,37 @@ mod tests {
                 rings: 1
             }
         );
+    }
+
+    #[test]
+    fn a_recorded_tick_waits_until_the_recorder_took_its_frame() {
+        let (mut gate, t0) = opened(ClockMode::Lockstep);
+        gate.await_recorder(4);
+        all_robots_answer(&mut gate);
+        gate.analyzer_answered(0, true);
+        assert!(!gate.all_in(0), "the recorder has not taken frame 4");
+        // Only the recorder is out: it is not a robot report, so no report-only sleep.
+        assert!(matches!(gate.sleep(t0 + ms(2), 0), Sleep::AnyTopic(_)));
+        gate.recorder_took(3);
+        assert!(!gate.all_in(0));
+        gate.recorder_took(4);
+        assert!(gate.all_in(0));
+        assert!(!gate.recorder_missed());
+        // At the deadline without it, the recorder missed the tick.
+        gate.open(t0 + ms(10), t0 + ms(11), 3, true);
+        gate.await_recorder(5);
+        all_robots_answer(&mut gate);
+        gate.analyzer_answered(0, true);
+        assert!(gate.closes(t0 + ms(11) + TIMEOUT, 0));
+        assert!(gate.recorder_missed());
+        // A dead recorder is not waited for.
+        gate.recorder_gone();
+        assert!(gate.all_in(0));
+        // A tick that does not await it (realtime, unrecorded) never waits for it.
+        gate.open(t0 + ms(20), t0 + ms(21), 3, true);
+        all_robots_answer(&mut gate);
+        gate.analyzer_answered(0, true);
+        assert!(gate.all_in(0));
     }
 
     #[test]

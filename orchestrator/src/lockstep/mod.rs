@@ -1,8 +1,9 @@
 //! The clock of a run and the supervision of its processes.
 //!
 //! `drive` opens the orchestrator's ports and takes a `Lockstep` through its phases: `spawn`
-//! the processes, `handshake`, then per tick `hold_for_restarts`, `inject` faults,
-//! `publish_frame`, `collect_answers`, `judge_missed`, `step` the world; at the end `stop`.
+//! the processes (and the recorder, `record`), `handshake`, then per tick `hold_for_restarts`,
+//! `inject` faults, `publish_truth` (observed runs), `publish_frame`, `collect_answers`,
+//! `judge_missed`, `step` the world; at the end `stop`.
 //! Whom a tick waits for and when it closes is the `gate`; who is up, hung or down, and what
 //! became of each fault, is the `crew`.
 //!
@@ -25,10 +26,12 @@
 //! Every process decides from what it received for the tick alone, so the same seed and
 //! scenario give the same run.
 
+mod bids;
 mod collect;
 mod crew;
 mod gate;
 mod ports;
+mod record;
 mod spawn;
 mod supervise;
 
@@ -40,17 +43,22 @@ use bus::liveness::Sweeper;
 use bus::{AnalyzerStatus, Bus, BusConfig, FrameFlags, ReportKind, RobotReport, RobotSense, Wake};
 use indicatif::ProgressBar;
 
-use crate::config::{ClockMode, RunConfig};
+use crate::config::{ClockMode, PlannerChoice, RobotScheduling, RunConfig};
+use crate::consensus::ConsensusWatch;
 use crate::error::RunError;
 use crate::faults::{Corrupt, FaultRecord};
+use crate::remote::{Hosts, Remote};
 use crate::report::{Latency, TimelineRow};
 use crate::scenario::Scenario;
 use crate::swarm::{Program, Role, Swarm};
+use crate::trace::Trace;
+use crate::usage;
 use crate::wire;
 use crate::world::{RobotCommand, RobotStatus, World};
 use crew::Crew;
 use gate::Gate;
 use ports::{Inbox, Outbox, Waiters};
+pub use spawn::analyzer_config_for;
 
 /// What the tick loop measured.
 #[derive(Debug, Default)]
@@ -83,9 +91,32 @@ pub(crate) struct Measured {
     pub faults: Vec<FaultRecord>,
     pub restarts: u32,
     pub goals_lost: u32,
+    pub goals_orphaned: u32,
     pub planner_rejected: u64,
     pub planner_dropped: u64,
     pub corrupted: Vec<Corrupt>,
+    /// The hosts of a run with remote robots.
+    pub hosts: Option<Hosts>,
+    /// Each robot's host (`local` or the host's name); empty without remote robots.
+    pub robot_hosts: Vec<String>,
+    /// The recorder of an observed run.
+    pub recorder: record::RecorderSeen,
+    /// The run for `replay.html`.
+    pub trace: Trace,
+    /// From the first spawn until frame 0 could go out (every process up and ready).
+    pub startup: Duration,
+    /// Robot-ticks of robots whose process ran (what answers were due) and how many of them
+    /// came late or not at all, whatever the clock.
+    pub robot_ticks: u64,
+    pub robot_ticks_late: u64,
+    /// Realtime clock: ticks that ended after their period (the next one started late).
+    pub late_ticks: u64,
+    /// CPU time over the tick loop, per role.
+    pub cpu: usage::TickLoopCpu,
+    /// Each robot process's memory right after the last tick.
+    pub robot_memory: Vec<usage::Memory>,
+    /// CBBA runs: what the robots' bids showed.
+    pub consensus: Option<ConsensusWatch>,
 }
 
 /// The part of a run that holds bus ports: spawn, handshake, ticks, stop.
@@ -94,11 +125,15 @@ pub(crate) fn drive(
     bus_config: &BusConfig,
     swarm: &mut Swarm,
     world: &mut World,
+    remote: Option<Remote>,
 ) -> Result<Measured, RunError> {
+    // Fresh and private before anything of the run exists: no other user can plant files in it.
+    bus_config.create_root()?;
     let bus = Bus::join(bus_config, "orchestrator")?;
     let _services = bus.create_services()?;
     let sweeper = Sweeper::start(bus_config)?;
-    let (outbox, inbox) = ports::open(&bus, &config.faults)?;
+    let cbba = config.planner == PlannerChoice::Cbba;
+    let (outbox, inbox) = ports::open(&bus, &config.faults, config.observed(), cbba)?;
     let ports = Ports {
         inbox: &inbox,
         waiters: inbox.waiters()?,
@@ -108,11 +143,19 @@ pub(crate) fn drive(
     let program = Program {
         exe: config.exe.clone(),
         common_args: bus_config.to_args(),
+        batch_robots: config.robot_scheduling == RobotScheduling::Batch,
     };
-    let mut lockstep = Lockstep::new(config, program, ports, swarm, world);
+    let mut lockstep = Lockstep::new(config, program, ports, swarm, world, remote);
+    let spawned = Instant::now();
+    // The recorder first: subscribed before any other process exists, it sees every hello.
+    lockstep.spawn_recorder(bus_config)?;
     lockstep.spawn(bus_config)?;
     lockstep.handshake()?;
+    let cpu = usage::CpuSnapshot::take(lockstep.swarm);
+    lockstep.m.startup = spawned.elapsed();
     lockstep.ticks()?;
+    lockstep.m.cpu = cpu.until_now(lockstep.swarm, lockstep.m.ticks_done);
+    lockstep.m.robot_memory = usage::robot_memory(lockstep.swarm);
     lockstep.stop()
 }
 
@@ -134,6 +177,8 @@ pub(crate) struct Lockstep<'r> {
     swarm: &'r mut Swarm,
     world: &'r mut World,
     program: Program,
+    /// The robots on other hosts and the link to them, if any.
+    remote: Option<Remote>,
     /// What each non-robot role was started with (a restart repeats it).
     launch: BTreeMap<Role, (&'static str, Vec<OsString>)>,
     crew: Crew,
@@ -156,13 +201,18 @@ impl<'r> Lockstep<'r> {
         ports: Ports<'r>,
         swarm: &'r mut Swarm,
         world: &'r mut World,
+        remote: Option<Remote>,
     ) -> Self {
         let scenario = &config.scenario;
         let robots = scenario.fleet().count;
         let n = robots as usize;
         let period = Duration::from_secs_f64(scenario.dt());
         Self {
-            crew: Crew::new(n, config.planner.has_planner()),
+            crew: Crew::new(
+                n,
+                config.planner.has_analyzer(),
+                config.planner.has_planner(),
+            ),
             gate: Gate::new(n, config.clock, config.tick_timeout, period),
             launch: BTreeMap::new(),
             newest_epoch: 0,
@@ -171,7 +221,10 @@ impl<'r> Lockstep<'r> {
             types: world.robots().iter().map(|r| r.robot_type).collect(),
             m: Measured {
                 last_report: vec![None; n],
+                trace: Trace::new(world),
                 timeline: Vec::with_capacity(scenario.ticks() as usize),
+                consensus: (config.planner == PlannerChoice::Cbba)
+                    .then(|| ConsensusWatch::new(config.cbba.comm_range)),
                 ..Default::default()
             },
             config,
@@ -179,6 +232,7 @@ impl<'r> Lockstep<'r> {
             swarm,
             world,
             program,
+            remote,
         }
     }
 
@@ -194,6 +248,11 @@ impl<'r> Lockstep<'r> {
     fn ticks(&mut self) -> Result<(), RunError> {
         let ticks = self.scenario().ticks();
         let progress = progress_bar(self.config.progress, ticks);
+        tracing::info!(
+            robots = self.robots(),
+            ticks,
+            "every process is ready; the clock starts"
+        );
         let started = Instant::now();
         for tick in 0..ticks {
             if !self.tick(tick, &progress)? {
@@ -204,6 +263,7 @@ impl<'r> Lockstep<'r> {
         progress.finish_and_clear();
         let epoch_ticks = self.scenario().planning().epoch_ticks.max(1);
         self.m.goals_lost = self.crew.goals_lost(self.m.ticks_done, epoch_ticks);
+        self.m.goals_orphaned = self.crew.goals_orphaned();
         Ok(())
     }
 
@@ -218,10 +278,13 @@ impl<'r> Lockstep<'r> {
         let started = Instant::now();
         self.inject(tick)?;
         self.supervise(tick)?;
+        self.publish_truth(tick)?;
         let (sensed, sent) = self.publish_frame(tick)?;
         self.collect_answers(tick, started, sent)?;
+        self.take_bids(tick, started)?;
         let collected = Instant::now();
         self.judge_missed(tick);
+        self.judge_recorder(tick);
         if self.m.interrupted {
             return Ok(false);
         }
@@ -240,6 +303,8 @@ impl<'r> Lockstep<'r> {
             if next > now {
                 // Realtime pacing: the clock itself, not synchronisation.
                 std::thread::sleep(next - now);
+            } else {
+                self.m.late_ticks += 1;
             }
         }
         Ok(true)
@@ -291,6 +356,7 @@ impl<'r> Lockstep<'r> {
             answered: self.gate.answered_count(),
         });
         let world = &*self.world;
+        self.m.trace.record(world, self.crew.assigned());
         self.crew
             .forget_extinguished(|fire| world.fire(fire).is_some_and(|f| f.is_burning()));
         if self.swarm.child_event() {
@@ -331,8 +397,16 @@ impl<'r> Lockstep<'r> {
             inbox.status.drain(|s| m.analyzer = Some(s))?;
             inbox.assignments.drain(|_| {})?;
             inbox.presence.drain(|_| {})?;
+            if let Some(bids) = &inbox.bids {
+                bids.drain(|_| {})?;
+            }
         }
+        self.finish_recording()?;
         (self.m.rejected_here, self.m.dropped_here) = inbox.rejected_dropped();
+        if let Some(remote) = self.remote.take() {
+            self.m.robot_hosts = remote.robot_hosts();
+            self.m.hosts = Some(remote.finish());
+        }
         self.m.faults = self.crew.into_faults();
         self.m.dead_nodes_swept = self.ports.sweeper.finish();
         Ok(self.m)

@@ -5,7 +5,7 @@
 //! process misses it, and the clock never waits for a grid being built.
 
 use std::ffi::OsString;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use analyzer_proc::config as analyzer_config;
@@ -13,57 +13,77 @@ use bus::topics::ReportTopic;
 use bus::{BusConfig, PresenceRole, PresenceState, ReportKind, Wake};
 
 use super::Lockstep;
-use crate::config::RunConfig;
+use crate::config::{PlannerChoice, RunConfig};
 use crate::error::RunError;
+use crate::remote::{Remote, RemoteEvent};
 use crate::report::{OutputError, write_atomic};
 use crate::scenario::{Objective, Scenario};
 use crate::swarm::{Role, Swarm, describe_exit};
 use crate::wire;
 
+/// The run's own files (the Analyzer's and the recorder's configuration, the snapshots a
+/// restarted Analyzer or planner resumes from) live in the bus root, private to this user
+/// (0700), which the run removes as a whole.
+pub(super) fn run_dir(bus_config: &BusConfig) -> Result<PathBuf, RunError> {
+    let run_dir = bus_config.root.join("run");
+    bus::run_files::ensure_dir(&run_dir).map_err(|source| OutputError {
+        path: run_dir.clone(),
+        source: source.into(),
+    })?;
+    Ok(run_dir)
+}
+
 impl Lockstep<'_> {
     /// Writes the Analyzer's configuration and starts the Analyzer, the planner (if the run
     /// has one) and every robot.
     pub(super) fn spawn(&mut self, bus_config: &BusConfig) -> Result<(), RunError> {
-        // The run's own files (the Analyzer's configuration, the snapshots a restarted
-        // Analyzer or planner resumes from) live in the bus root, which the run removes as a
-        // whole.
-        let run_dir = bus_config.root.join("run");
-        std::fs::create_dir_all(&run_dir).map_err(|source| OutputError {
-            path: run_dir.clone(),
-            source,
-        })?;
+        let run_dir = run_dir(bus_config)?;
         let analyzer_file = run_dir.join("analyzer.json");
         let analyzer_json =
             serde_json::to_vec_pretty(&analyzer_config_for(self.scenario())?).unwrap_or_default();
         write_atomic(&analyzer_file, &analyzer_json)?;
 
         let has_planner = self.config.planner.has_planner();
-        self.launch.insert(
-            Role::Analyzer,
-            (
-                "analyzer",
-                analyzer_args(has_planner, &analyzer_file, &run_dir),
-            ),
-        );
+        if self.config.planner.has_analyzer() {
+            self.launch.insert(
+                Role::Analyzer,
+                (
+                    "analyzer",
+                    analyzer_args(has_planner, &analyzer_file, &run_dir),
+                ),
+            );
+        }
         if has_planner {
             self.launch.insert(
                 Role::Planner,
                 ("planner", planner_args(self.config, &run_dir)),
             );
         }
+        // Remote robots plan or take the nearest fire (`--planner cbba` refuses `--remote`).
+        let remote_policy = if has_planner { "planner" } else { "nearest" };
+        if let Some(remote) = self.remote.as_mut() {
+            // The hosts first: one that does not come stops the run before anything is
+            // spawned here.
+            remote.join(bus_config, remote_policy, self.config.startup_timeout)?;
+        }
         for (role, (sub, args)) in &self.launch {
             self.swarm.spawn(*role, &self.program, sub, args)?;
         }
-        let robot_policy = if has_planner { "planner" } else { "nearest" };
-        for robot in self.world.robots() {
-            let args: Vec<OsString> = vec![
+        let policy = robot_policy(self.config, &analyzer_file);
+        let remote = self.remote.as_ref();
+        for robot in self
+            .world
+            .robots()
+            .iter()
+            .filter(|r| !remote.is_some_and(|x| x.is_remote(r.id)))
+        {
+            vec![
                 "--id".into(),
                 robot.id.to_string().into(),
                 "--kind".into(),
                 robot.robot_type.to_string().into(),
-                "--policy".into(),
-                robot_policy.into(),
             ];
+            args.extend(policy.iter().cloned());
             self.swarm
                 .spawn(Role::Robot(robot.id), &self.program, "robot", &args)?;
         }
@@ -77,9 +97,10 @@ impl Lockstep<'_> {
         let timeout = self.config.startup_timeout;
         let inbox = self.ports.inbox;
         let waiter = &self.ports.waiters.any;
-        let mut analyzer_up = false;
+        let mut analyzer_up = !self.config.planner.has_analyzer();
         let mut planner_up = !self.config.planner.has_planner();
         let mut hello = vec![false; n];
+        let remote = self.remote.as_ref();
         await_robots(
             waiter,
             &inbox.reports,
@@ -88,6 +109,7 @@ impl Lockstep<'_> {
             ReportKind::HELLO,
             timeout,
             || {
+                check_remote(remote)?;
                 inbox.presence.drain(|p| match (p.role, p.state) {
                     (PresenceRole::ANALYZER, PresenceState::HELLO) => analyzer_up = true,
                     (PresenceRole::PLANNER, PresenceState::HELLO) => planner_up = true,
@@ -115,14 +137,48 @@ impl Lockstep<'_> {
             &mut ready,
             ReportKind::READY,
             timeout,
-            || Ok(None),
+            || check_remote(remote).map(|()| None),
         )
     }
 }
 
+/// During start-up a lost host (or a robot that ended on one) fails the run.
+fn check_remote(remote: Option<&Remote>) -> Result<(), RunError> {
+    match remote.map(Remote::poll).unwrap_or_default().first() {
+        Some(RemoteEvent::HostLost(host)) => Err(RunError::LostAtStartup(format!(
+            "host `{}` (agent pid {}) was lost",
+            host.name, host.agent_pid
+        ))),
+        Some(RemoteEvent::RobotEnded { id, exit }) => Err(RunError::LostAtStartup(format!(
+            "robot:{id} ended on its host with {exit}"
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// The robots' policy on their command line: the planner's orders, the nearest fire, or CBBA
+/// with the allocation model (the Analyzer's configuration file, which a CBBA run writes for
+/// the robots) and the communication settings.
+fn robot_policy(config: &RunConfig, model: &Path) -> Vec<OsString> {
+    let policy = match config.planner {
+        PlannerChoice::Cbba => "cbba",
+        p if p.has_planner() => "planner",
+        _ => "nearest",
+    };
+    vec!["--policy".into(), policy.into()];
+    if config.planner == PlannerChoice::Cbba {
+        args.extend(["--model".into(), model.into()]);
+        if let Some(r) = config.cbba.comm_range {
+            args.extend(["--comm-range".into(), r.to_string().into()]);
+        }
+        args.extend(["--learning".into(), config.cbba.learning.name().into()]);
+    }
+    args
+}
+
 /// The Analyzer's command line: its configuration file and where it keeps its snapshot.
 fn analyzer_args(has_planner: bool, config_file: &Path, run_dir: &Path) -> Vec<OsString> {
-    let mut args: Vec<OsString> = vec![
+    vec![
         "--config".into(),
         config_file.into(),
         "--snapshot-file".into(),

@@ -8,7 +8,8 @@ use bus::Wake;
 use super::Lockstep;
 use super::gate::REAP_SLICE;
 use crate::error::RunError;
-use crate::faults::FaultRecord;
+use crate::faults::{FaultRecord, FaultSignal};
+use crate::remote::{Remote, RemoteEvent};
 use crate::swarm::{Role, describe_exit};
 
 impl Lockstep<'_> {
@@ -78,7 +79,42 @@ impl Lockstep<'_> {
         if self.swarm.child_event() {
             self.reap(tick);
         }
+        self.take_remote(tick);
         self.restart_due()
+    }
+
+    /// Acts on what the link says: a lost host's robots are lost as killed local robots are,
+    /// and the loss is a fault of its own; a robot that ended on its host is lost like a local
+    /// one. True if anything changed.
+    pub(super) fn take_remote(&mut self, tick: u32) -> bool {
+        let events = self.remote.as_ref().map(Remote::poll).unwrap_or_default();
+        let now = Instant::now();
+        for event in &events {
+            match event {
+                RemoteEvent::HostLost(host) => {
+                    tracing::warn!(host = %host.name, robots = host.robots.len(), tick, "host lost");
+                    let record = FaultRecord {
+                        target: format!("host:{}", host.name),
+                        pid: host.agent_pid,
+                        signal: FaultSignal::Lost,
+                        tick,
+                        detected_tick: Some(tick),
+                        detect_ms: Some(host.detect_ms),
+                        recovered_tick: None,
+                    };
+                    self.crew.host_lost(record, &host.robots, tick, now);
+                    for &id in &host.robots {
+                        self.world.mark_lost(id);
+                    }
+                }
+                RemoteEvent::RobotEnded { id, exit } => {
+                    tracing::warn!(robot = id, exit, tick, "robot on a host ended");
+                    self.crew.robot_lost(*id, tick, now);
+                    self.world.mark_lost(*id);
+                }
+            }
+        }
+        !events.is_empty()
     }
 
     /// Collects children that ended and acts on them: a robot's body is lost and its goal

@@ -23,6 +23,10 @@ const BEST_KNOWN: [(&str, f64); 4] = [
     ("100x200x3", 14.5791),
 ];
 
+/// `--only` value that runs the copy search on the public files alone (about 46 s of CPU: the
+/// whole family needs about 7 minutes, too long for a machine shared with other builds).
+pub const PUBLIC_ONLY: &str = "wta-copies-public";
+
 /// Generated sizes (weapons, targets); the seed is the number of weapons.
 const GENERATED: [(usize, usize); 3] = [(150, 300), (200, 400), (250, 500)];
 
@@ -100,7 +104,7 @@ fn cases(cfg: &BenchConfig) -> anyhow::Result<Vec<Case>> {
             best_known: Some(best),
         });
     }
-    if !cfg.quick {
+    if !cfg.quick && !public_only(cfg) {
         for (weapons, targets) in GENERATED {
             for uses in [2, 3] {
                 let seed = weapons as u64;
@@ -116,6 +120,10 @@ fn cases(cfg: &BenchConfig) -> anyhow::Result<Vec<Case>> {
         }
     }
     Ok(out)
+}
+
+fn public_only(cfg: &BenchConfig) -> bool {
+    cfg.only.as_deref() == Some(PUBLIC_ONLY)
 }
 
 fn options(limit: Duration, seed: u64, copies: bool) -> SolveOptions {
@@ -151,6 +159,9 @@ pub fn run(cfg: &BenchConfig, out: &mut String) -> anyhow::Result<Vec<CopiesInst
         if case.uses == 2 {
             plan.push(("copies", short, true));
             plan.push(("fips-robots", short, false));
+        }
+        if public_only(cfg) {
+            plan.retain(|p| p.2);
         }
         for (label, limit, copies) in plan {
             let (s, cpu) = solve(pb, &options(limit, 1, copies))?;
@@ -210,6 +221,9 @@ fn print_targets(results: &[CopiesInstance], out: &mut String) {
                 .flat_map(|r| r.runs.iter().map(move |x| (r.uses, x)))
                 .filter(move |(_, x)| x.solver == solver && (x.limit_ms - limit).abs() < 1.0)
         };
+        if runs(10_000.0).next().is_none() {
+            continue;
+        }
         let long = runs(10_000.0).all(|(_, x)| x.gap_pct <= 0.5);
         let short = runs(3000.0).all(|(u, x)| u != 2 || x.gap_pct <= 0.1);
         let _ = writeln!(
@@ -254,7 +268,7 @@ fn print_table(results: &[CopiesInstance], out: &mut String) {
     );
     let _ = writeln!(
         out,
-        "  {:<26} {:>10} {:>10} {:>8} {:<12} {:>8} {:>10} {:>9} {:>9} {:>9}",
+        "  {:<26} {:>10} {:>10} {:>8} {:<12} {:>8} {:>10} {:>9} {:>9} {:>9} {:>9}",
         "instance",
         "ref S",
         "LB S",
@@ -264,7 +278,8 @@ fn print_table(results: &[CopiesInstance], out: &mut String) {
         "S",
         "gap %",
         "t->1% s",
-        "t->.5% s"
+        "t->.5% s",
+        "t->.1% s"
     );
     let t = |v: Option<f64>| v.map_or("-".to_string(), |ms| format!("{:.2}", ms / 1e3));
     for r in results {
@@ -281,7 +296,7 @@ fn print_table(results: &[CopiesInstance], out: &mut String) {
             };
             let _ = writeln!(
                 out,
-                "  {:<26} {:>10} {:>10} {:>8} {:<12} {:>8.1} {:>10.4} {:>9.4} {:>9} {:>9}   t->.1% {}",
+                "  {:<26} {:>10} {:>10} {:>8} {:<12} {:>8.1} {:>10.4} {:>9.4} {:>9} {:>9} {:>9}",
                 name,
                 refs,
                 lb,

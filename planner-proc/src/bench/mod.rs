@@ -1290,7 +1290,7 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
         print!("{out}");
         out.clear();
     }
-    if wanted("wta-copies") {
+    if wanted("wta-copies") || cfg.only.as_deref() == Some(copies::PUBLIC_ONLY) {
         report.wta_copies = copies::run(cfg, &mut out)?;
         print!("{out}");
         out.clear();

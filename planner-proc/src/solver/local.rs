@@ -196,35 +196,6 @@ impl Weights<i64> for Dense {
 const SCALE_MAX: f64 = (1u64 << 36) as f64;
 const FORBIDDEN: i64 = -(1i64 << 44);
 
-/// Maximum-weight matching of `rows` to `cols` columns (each at most once; only positive
-/// weights count; `weights` row-major, `-inf` = forbidden): the column per row, or `None`.
-pub(crate) fn max_weight_matching(rows: usize, cols: usize, weights: &[f64]) -> Vec<Option<usize>> {
-    let max_v = weights.iter().copied().fold(0.0f64, f64::max);
-    if rows == 0 || max_v <= 0.0 {
-        return vec![None; rows];
-    }
-    let scale = SCALE_MAX / max_v;
-    // Dummy columns let every row stay unmatched.
-    let all = cols + rows;
-    let mut w = vec![0i64; rows * all];
-    for r in 0..rows {
-        for c in 0..cols {
-            let v = weights[r * cols + c];
-            w[r * all + c] = if v > 0.0 {
-                (v * scale).round() as i64
-            } else {
-                FORBIDDEN
-            };
-        }
-    }
-    let (_, chosen) = kuhn_munkres(&Dense { rows, cols: all, w });
-    chosen
-        .iter()
-        .enumerate()
-        .map(|(r, &c)| (c < cols && weights[r * cols + c] > 0.0).then_some(c))
-        .collect()
-}
-
 /// Reassigns `robots` (each idle or alone on its goal among them) optimally over all goals with
 /// free capacity, everyone else fixed: exact for that set because no two of them share a goal.
 /// Under a budget the Hungarian method runs on `gain - λ cost` and `λ` is bisected so that the

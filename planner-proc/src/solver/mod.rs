@@ -7,6 +7,7 @@ pub mod exact;
 pub mod fips;
 pub mod greedy;
 pub(crate) mod local;
+pub(crate) mod lsap;
 pub(crate) mod repair;
 #[cfg(test)]
 mod tests;

@@ -15,6 +15,7 @@
 mod board;
 mod links;
 mod peers;
+mod zenoh_link;
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -27,6 +28,7 @@ use bus::clock::monotonic_ns;
 use bus::liveness::RunGuard;
 use bus::{Bus, BusConfig, BusError, WaitSet, WakeMode};
 use rand::{RngExt, SeedableRng};
+use zenoh::Wait;
 
 use board::Board;
 use links::{
@@ -79,6 +81,9 @@ pub enum Transport {
     Uds,
     /// TCP over loopback (TCP_NODELAY).
     Tcp,
+    /// Ping-pong only, blocking only: a Zenoh session between the two processes over
+    /// loopback TCP (what crossing to another host costs).
+    Zenoh,
     /// Ping-pong only, spin only: two threads of one process hand the payload over through
     /// shared memory and an atomic flag, with no transport at all. The floor of any zero-copy
     /// round trip under the same rule (payload written and read whole on both legs).
@@ -309,10 +314,12 @@ impl RowRun {
     fn new(peers: u32) -> Result<Self, BenchError> {
         let config = BusConfig::unique(&std::env::temp_dir(), peers.max(2))?;
         let _guard = RunGuard::new(&config);
+        // The run's root fresh and private, as an orchestrator run makes it.
+        config.create_root()?;
         let dir = config.root.join("bench");
-        std::fs::create_dir_all(&dir).map_err(|source| BenchError::Io {
+        bus::run_files::ensure_dir(&dir).map_err(|source| BenchError::Io {
             what: format!("create {}", dir.display()),
-            source,
+            source: source.into(),
         })?;
         let board = Board::open(&config)?;
         Ok(Self {
@@ -401,6 +408,7 @@ pub fn run_with(args: &BenchArgs, launcher: &Launcher) -> Result<Vec<Row>, Bench
             (Transport::Iceoryx2, WakeKind::Blocking),
             (Transport::Uds, WakeKind::Blocking),
             (Transport::Tcp, WakeKind::Blocking),
+            (Transport::Zenoh, WakeKind::Blocking),
             (Transport::Bus, WakeKind::Hybrid),
             (Transport::Bus, WakeKind::Spin),
             (Transport::Iceoryx2, WakeKind::Spin),
@@ -510,6 +518,7 @@ impl Row {
             Transport::Uds => "uds",
             Transport::Tcp => "tcp",
             Transport::Memory => "memory",
+            Transport::Zenoh => "zenoh",
         }
     }
     fn wake_name(&self) -> &'static str {
@@ -644,6 +653,28 @@ fn pingpong(
     let mut lat = Latencies::new();
     let lost = match transport {
         Transport::Memory => memory_loop(words, warmup, samples, &mut lat)?,
+        Transport::Zenoh => {
+            let port = free_port()?;
+            let endpoint = format!("tcp/127.0.0.1:{port}");
+            let session = zenoh_link::listen(&endpoint)?;
+            let mut rx = zenoh_link::ZenohRx::new(&session, zenoh_link::PONG)?;
+            let mut tx = zenoh_link::ZenohTx::new(&session, zenoh_link::PING, 0)?;
+            children.spawn(&peer_args(
+                Role::Pong,
+                transport,
+                wake,
+                0,
+                1,
+                &["--port".into(), port.to_string()],
+                &run,
+            ))?;
+            run.wait_ready(1, &mut children)?;
+            tx.await_subscriber(STARTUP)?;
+            let lost = ping_loop(&mut tx, &mut rx, words, warmup, samples, &mut lat)?;
+            drop((tx, rx));
+            let _ = session.close().wait();
+            lost
+        }
         Transport::Bus => {
             let bus = Bus::join(&run.config, "bench-ping")?;
             let mut tx = BusSliceTx {
@@ -744,7 +775,14 @@ fn pingpong(
 }
 
 fn pingpong_only() -> BenchError {
-    BenchError::Protocol("the memory floor has no peers: it is a ping-pong row only".into())
+    BenchError::Protocol("the memory floor and Zenoh are ping-pong rows only".into())
+}
+
+/// A free loopback TCP port (bound and released) for a row whose listener is not a socket of
+/// ours (Zenoh's).
+fn free_port() -> Result<u16, BenchError> {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").map_err(io_err("bind tcp"))?;
+    Ok(listener.local_addr().map_err(io_err("tcp address"))?.port())
 }
 
 /// The ping-pong of [`Transport::Memory`]: the same payload work as every other row, between
@@ -892,7 +930,7 @@ fn fanout(
         Ok(())
     };
     let lost = match transport {
-        Transport::Memory => return Err(pingpong_only()),
+        Transport::Memory | Transport::Zenoh => return Err(pingpong_only()),
         Transport::Bus => {
             let bus = Bus::join(&run.config, "bench-fanout")?;
             let mut tx = BusSliceTx {
@@ -1052,7 +1090,7 @@ fn fanin(
     };
     let expected = u64::from(n) * messages;
     let received = match transport {
-        Transport::Memory => return Err(pingpong_only()),
+        Transport::Memory | Transport::Zenoh => return Err(pingpong_only()),
         Transport::Bus => {
             let bus = Bus::join(&run.config, "bench-fanin")?;
             let sub = bus.subscriber::<FaninTopic>()?;
@@ -1178,7 +1216,18 @@ pub fn peer(args: &PeerArgs) -> Result<(), BenchError> {
     let spin = args.wake == WakeKind::Spin;
     let ready = || Board::bump(&board.head().ready);
     match (args.role, args.transport) {
-        (_, Transport::Memory) => Err(pingpong_only()),
+        (Role::Pong, Transport::Zenoh) => {
+            let session = zenoh_link::connect(&format!("tcp/127.0.0.1:{}", args.port))?;
+            let mut rx = zenoh_link::ZenohRx::new(&session, zenoh_link::PING)?;
+            let mut tx = zenoh_link::ZenohTx::new(&session, zenoh_link::PONG, 1)?;
+            tx.await_subscriber(PEER_PATIENCE)?;
+            ready();
+            let result = pong_loop(&mut tx, &mut rx, &board);
+            drop((tx, rx));
+            let _ = session.close().wait();
+            result
+        }
+        (_, Transport::Memory | Transport::Zenoh) => Err(pingpong_only()),
         (Role::Pong, Transport::Bus) => {
             let bus = Bus::join(&args.bus, "bench-pong")?;
             let sub = bus.slice_subscriber::<PingTopic>()?;
@@ -1439,7 +1488,9 @@ mod tests {
             smoke: true,
         };
         let rows = run_with(&args, &Launcher::test_harness().unwrap()).unwrap();
-        assert_eq!(rows.len(), 4 * 10 + 2 * 5);
+        // Four payloads × 11 ping-pong transports and modes (Zenoh's row among them), two
+        // peer tests × 5.
+        assert_eq!(rows.len(), 4 * 11 + 2 * 5);
         for r in &rows {
             assert_eq!(r.lost, 0, "{r:?}");
             assert!(r.samples > 0, "{r:?}");

@@ -5,7 +5,7 @@
 //! matching, so the result is never worse.
 
 use super::shots::Shots;
-use crate::solver::local::max_weight_matching;
+use crate::solver::lsap::max_weight_matching;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 

@@ -41,6 +41,9 @@ const LOCAL_LIFTED: usize = 60;
 /// Most copies one assignment step lifts (the Hungarian method is cubic in them: 250 copies
 /// onto their best targets take about 20 ms).
 const MAX_LIFTED: usize = 250;
+/// Range of the share of occupied targets a large assignment step lifts a copy from.
+const LARGE_SHARE_MIN: f64 = 0.6;
+const LARGE_SHARE_MAX: f64 = 0.95;
 
 /// `(state, choice)` pairs of one DP step over weapons with these uses.
 fn pairs(mu: &[u32]) -> usize {
@@ -128,6 +131,15 @@ impl Search<'_> {
         improved
     }
 
+    /// Copies a large assignment step lifts: a random share of the occupied targets (never all
+    /// of them: a target that keeps its copy can take a second one, so the matching can make
+    /// a new double target; with every target lifted each keeps at most one copy).
+    fn large_size(&mut self, s: &Shots<'_>) -> usize {
+        let occupied = s.surv.iter().filter(|&&v| v < 1.0).count();
+        let share = self.rng.random_range(LARGE_SHARE_MIN..LARGE_SHARE_MAX);
+        ((occupied as f64 * share) as usize).clamp(1, MAX_LIFTED)
+    }
+
     /// Lifts every copy of a random tenth to quarter of the weapons and matches them back.
     fn weapon_step(&mut self, s: &mut Shots<'_>) -> bool {
         let nw = s.weapons();
@@ -153,7 +165,8 @@ impl Search<'_> {
         moves::descend(s, &mut self.dirty, self.eps);
         let mut fails = 0;
         while fails < 3 {
-            if self.assign_step(s, MAX_LIFTED, &[]) {
+            let size = self.large_size(s);
+            if self.assign_step(s, size, &[]) {
                 fails = 0;
             } else {
                 fails += 1;
@@ -198,7 +211,7 @@ impl Search<'_> {
             .collect();
         // Mostly a local step around the kick; now and then a large one over the whole field.
         let size = if self.rng.random_bool(LARGE_STEP_SHARE) {
-            MAX_LIFTED
+            self.large_size(s)
         } else {
             self.rng
                 .random_range(touched.len()..=touched.len().max(LOCAL_LIFTED))
