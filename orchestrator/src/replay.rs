@@ -457,7 +457,8 @@ pub fn open_loop(rec: &Recording, policy: Policy, out: &Path) -> Result<Outcome,
             seed: scenario.seed(),
             iterations,
             stall_iterations: iterations.div_ceil(2),
-            time_cap_ms: 250,
+            // No wall-time cap, as in a lockstep run: the answer must not depend on load.
+            time_cap_ms: 0,
             memory_file: None,
             orphan_check_s: 2.0,
             bus: BusConfig {

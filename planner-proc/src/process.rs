@@ -54,8 +54,10 @@ pub struct PlannerArgs {
     /// Stop a solve after this many iterations without improvement.
     #[arg(long, default_value_t = 40)]
     pub stall_iterations: u64,
-    /// Safety cap on one solve's wall time, milliseconds (reached only on an overloaded machine;
-    /// a run where it is reached is no longer deterministic).
+    /// Safety cap on one solve's wall time, milliseconds; 0 = none. A lockstep run passes 0: a
+    /// wall-time cap makes the answer depend on the machine's load, and the solve is already
+    /// bounded by its iterations. A realtime run keeps the cap, since there the world does not
+    /// wait for the planner.
     #[arg(long, default_value_t = 250)]
     pub time_cap_ms: u64,
     /// File the Q-learning memory is saved to after every epoch and restored from at start.
@@ -196,7 +198,7 @@ impl Planner {
                 Policy::Fips | Policy::FipsNomem => Algorithm::Fips,
             },
             seed: args.seed,
-            time_limit: Some(Duration::from_millis(args.time_cap_ms.max(1))),
+            time_limit: (args.time_cap_ms > 0).then(|| Duration::from_millis(args.time_cap_ms)),
             max_iterations: args.iterations.max(1),
             stall_iterations: Some(args.stall_iterations.max(1)),
             ..SolveOptions::default()

@@ -13,7 +13,7 @@ use bus::topics::ReportTopic;
 use bus::{BusConfig, PresenceRole, PresenceState, ReportKind, Wake};
 
 use super::Lockstep;
-use crate::config::{PlannerChoice, RunConfig};
+use crate::config::{ClockMode, PlannerChoice, RunConfig};
 use crate::error::RunError;
 use crate::remote::{Remote, RemoteEvent};
 use crate::report::{OutputError, write_atomic};
@@ -77,7 +77,7 @@ impl Lockstep<'_> {
             .iter()
             .filter(|r| !remote.is_some_and(|x| x.is_remote(r.id)))
         {
-            vec![
+            let mut args: Vec<OsString> = vec![
                 "--id".into(),
                 robot.id.to_string().into(),
                 "--kind".into(),
@@ -165,7 +165,7 @@ fn robot_policy(config: &RunConfig, model: &Path) -> Vec<OsString> {
         p if p.has_planner() => "planner",
         _ => "nearest",
     };
-    vec!["--policy".into(), policy.into()];
+    let mut args: Vec<OsString> = vec!["--policy".into(), policy.into()];
     if config.planner == PlannerChoice::Cbba {
         args.extend(["--model".into(), model.into()]);
         if let Some(r) = config.cbba.comm_range {
@@ -178,7 +178,7 @@ fn robot_policy(config: &RunConfig, model: &Path) -> Vec<OsString> {
 
 /// The Analyzer's command line: its configuration file and where it keeps its snapshot.
 fn analyzer_args(has_planner: bool, config_file: &Path, run_dir: &Path) -> Vec<OsString> {
-    vec![
+    let mut args: Vec<OsString> = vec![
         "--config".into(),
         config_file.into(),
         "--snapshot-file".into(),
@@ -191,10 +191,11 @@ fn analyzer_args(has_planner: bool, config_file: &Path, run_dir: &Path) -> Vec<O
 }
 
 /// The planner's command line: its policy, seed, iterations (it stops on iterations, not on
-/// time) and where it keeps its memory.
+/// time: in lockstep it gets no wall-time cap, so that the machine's load cannot change an
+/// answer) and where it keeps its memory.
 fn planner_args(config: &RunConfig, run_dir: &Path) -> Vec<OsString> {
     let iterations = config.planner_iterations.max(1);
-    vec![
+    let mut args: Vec<OsString> = vec![
         "--policy".into(),
         config.planner.name().into(),
         "--seed".into(),
@@ -205,7 +206,11 @@ fn planner_args(config: &RunConfig, run_dir: &Path) -> Vec<OsString> {
         iterations.div_ceil(2).to_string().into(),
         "--memory-file".into(),
         run_dir.join("planner-memory.json").into(),
-    ]
+    ];
+    if config.clock == ClockMode::Lockstep {
+        args.extend(["--time-cap-ms".into(), "0".into()]);
+    }
+    args
 }
 
 /// The Analyzer's configuration for a scenario: what it is told (dangers, crews, the priors
