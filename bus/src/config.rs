@@ -10,7 +10,7 @@ use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
 
 use crate::error::{BusError, setup_err};
-use crate::messages::MAX_ROBOTS;
+use crate::messages::{MAX_ROBOT_PROCESSES, MAX_ROBOTS};
 use crate::validate::Limits;
 
 /// How every run's iceoryx2 prefix begins (`sw<pid>-<start>_<n>_`): the orchestrator's pid
@@ -36,6 +36,10 @@ pub struct BusConfig {
     /// Robots the run's services are sized for.
     #[arg(long = "bus-robots")]
     pub robots: u32,
+    /// Robot processes the run's services are sized for, when several robots share a process
+    /// (absent: one process per robot).
+    #[arg(long = "bus-robot-processes")]
+    pub processes: Option<u32>,
 }
 
 impl BusConfig {
@@ -59,21 +63,39 @@ impl BusConfig {
             prefix: format!("{PREFIX_HEAD}{id}_"),
             root: base.join(format!("{ROOT_HEAD}{id}")),
             robots,
+            processes: None,
         };
         config.check()?;
         Ok(config)
     }
 
+    /// The same run with its robots hosted `per_process` to a robot process.
+    pub fn hosting(mut self, per_process: u32) -> Result<Self, BusError> {
+        let per_process = per_process.max(1);
+        self.processes = (per_process > 1).then(|| self.robots.div_ceil(per_process));
+        self.check()?;
+        Ok(self)
+    }
+
+    /// Robot processes of the run.
+    pub fn robot_processes(&self) -> u32 {
+        self.processes.unwrap_or(self.robots)
+    }
+
     /// The command-line arguments that reproduce this configuration in a child process.
     pub fn to_args(&self) -> Vec<String> {
-        vec![
+        let mut args = vec![
             "--bus-prefix".into(),
             self.prefix.clone(),
             "--bus-root".into(),
             self.root.display().to_string(),
             "--bus-robots".into(),
             self.robots.to_string(),
-        ]
+        ];
+        if let Some(p) = self.processes {
+            args.extend(["--bus-robot-processes".into(), p.to_string()]);
+        }
+        args
     }
 
     /// Bounds that received samples are validated against.
@@ -114,6 +136,15 @@ impl BusConfig {
                 self.robots
             )));
         }
+        let processes = self.robot_processes();
+        if processes == 0 || processes > self.robots || processes as usize > MAX_ROBOT_PROCESSES {
+            return Err(BusError::Config(format!(
+                "the bus is sized for 1 to {} robot processes (at most one per robot), {} \
+                 requested",
+                MAX_ROBOT_PROCESSES.min(self.robots as usize),
+                processes
+            )));
+        }
         if self.prefix.is_empty()
             || !self
                 .prefix
@@ -151,10 +182,12 @@ impl BusConfig {
         config.global.node.cleanup_dead_nodes_on_creation = false;
         config.global.node.cleanup_dead_nodes_on_destruction = false;
         config.global.service.cleanup_dead_nodes_on_open = false;
-        let ports = self.robots as usize + SPARE_PORTS;
+        // Robots read through one subscriber per process and publish through a port each.
+        let ports = self.robot_processes() as usize + SPARE_PORTS;
+        let robot_ports = self.robots as usize + SPARE_PORTS;
         let pubsub = &mut config.defaults.publish_subscribe;
         pubsub.max_nodes = ports;
-        pubsub.max_publishers = ports;
+        pubsub.max_publishers = robot_ports;
         pubsub.max_subscribers = ports;
         // Every publisher of a service may leave with a sample still queued (at the stop, or
         // killed); the subscriber keeps such connections until drained, so it needs room for
@@ -170,7 +203,7 @@ impl BusConfig {
         let event = &mut config.defaults.event;
         event.max_nodes = ports;
         event.max_listeners = ports;
-        event.max_notifiers = ports;
+        event.max_notifiers = robot_ports;
         Ok(config)
     }
 }
@@ -232,6 +265,47 @@ mod tests {
         assert!(c.iceoryx().is_err());
         c.robots = 0;
         assert!(c.check().is_err());
+        c.robots = MAX_ROBOTS as u32;
+        // More processes than the bus holds, or than robots, or none.
+        assert!(c.check().is_err());
+        let hosted = c.clone().hosting(8).unwrap();
+        assert_eq!(hosted.robot_processes(), 2048);
+        assert!(c.clone().hosting(7).is_err());
+        c.robots = 10;
+        c.processes = Some(11);
+        assert!(c.check().is_err());
+        c.processes = Some(0);
+        assert!(c.check().is_err());
+    }
+
+    #[test]
+    fn hosted_robots_round_trip_and_size_the_readers_by_process() {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Cli {
+            #[command(flatten)]
+            bus: BusConfig,
+        }
+        let c = BusConfig::unique(&std::env::temp_dir(), 10_000)
+            .unwrap()
+            .hosting(100)
+            .unwrap();
+        assert_eq!(c.robot_processes(), 100);
+        let mut args = vec!["x".to_string()];
+        args.extend(c.to_args());
+        assert_eq!(Cli::try_parse_from(args).unwrap().bus, c);
+        let ice = c.iceoryx().unwrap();
+        assert_eq!(
+            ice.defaults.publish_subscribe.max_subscribers,
+            100 + SPARE_PORTS
+        );
+        assert_eq!(ice.defaults.event.max_notifiers, 10_000 + SPARE_PORTS);
+        // One per process is the default, and says so on no command line.
+        let one = BusConfig::unique(&std::env::temp_dir(), 10)
+            .unwrap()
+            .hosting(1)
+            .unwrap();
+        assert_eq!((one.processes, one.robot_processes()), (None, 10));
     }
 
     #[test]

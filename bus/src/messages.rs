@@ -23,9 +23,13 @@ use crate::wire_enum::wire_enum;
 pub const SCHEMA_VERSION: u32 = 1;
 /// Marks "no fire", "no goal" or "no robot" in index fields.
 pub const NONE: u32 = u32::MAX;
-/// The most robots one run can have. Bounded by the per-service port limits and by one notifier
-/// socket per robot in the orchestrator; the bus of a run is sized from its actual swarm size.
-pub const MAX_ROBOTS: usize = 2048;
+/// The most robots one run can have: the frame and assignment slices are sized from a run's
+/// actual swarm size, and a robot's report port costs its process a few tens of KiB.
+pub const MAX_ROBOTS: usize = 16384;
+/// The most robot processes one run can have. Bounded by the per-service port limits (every
+/// robot process has a subscriber on the frame, map and assignment services); more robots
+/// than this share processes (`--robots-per-process`).
+pub const MAX_ROBOT_PROCESSES: usize = 2048;
 /// Fires one robot can see (and report) in one tick; the nearest ones are kept.
 pub const MAX_SEEN_FIRES: usize = 8;
 /// Obstacle segments in one arena.
@@ -470,9 +474,10 @@ pub struct RobotReport {
     pub assignment_epoch: u64,
     /// Heartbeat counter, +1 per report.
     pub heartbeat: u64,
-    /// CPU time (user + system) of the robot process, microseconds.
+    /// CPU time (user + system) of the robot process, microseconds (in a process hosting
+    /// several robots, on its first robot only; 0 on the others).
     pub cpu_time_us: u64,
-    /// Resident set size of the robot process, KiB.
+    /// Resident set size of the robot process, KiB (as `cpu_time_us`: on the first robot).
     pub rss_kib: u64,
     /// Samples this robot rejected so far.
     pub rejected: u64,

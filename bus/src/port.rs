@@ -17,7 +17,7 @@ use crate::clock::monotonic_ns;
 use crate::config::BusConfig;
 use crate::error::{BusError, io_err, setup_err};
 use crate::messages::{Meta, SCHEMA_VERSION};
-use crate::services::{self, robots};
+use crate::services::{self, robots, size};
 use crate::topics::{Message, MessageTopic, SliceTopic, TopicLimits};
 use crate::validate::{Limits, ReceiveStats, Rejection, Validate};
 use crate::waiter::{WakeSource, Wakeup};
@@ -137,7 +137,7 @@ impl<T: MessageTopic> Publisher<T> {
             .publisher_builder()
             .create()
             .map_err(|e| setup_err(format!("create publisher on `{}`", T::NAME), e))?;
-        let herald = Herald::new(node, config, T::NAME, T::limits(robots(config)))?;
+        let herald = Herald::new(node, config, T::NAME, T::limits(size(config)))?;
         Ok(Self {
             port,
             herald,
@@ -192,7 +192,7 @@ impl<T: SliceTopic> SlicePublisher<T> {
             .initial_max_slice_len(max_len)
             .create()
             .map_err(|e| setup_err(format!("create publisher on `{}`", T::NAME), e))?;
-        let herald = Herald::new(node, config, T::NAME, T::limits(robots))?;
+        let herald = Herald::new(node, config, T::NAME, T::limits(size(config)))?;
         Ok(Self {
             port,
             herald,
@@ -280,7 +280,7 @@ impl<T: MessageTopic> Subscriber<T> {
                     .map_err(|e| setup_err(format!("create subscriber on `{}`", T::NAME), e))
             })
             .collect::<Result<_, _>>()?;
-        let listener = listener(node, config, T::NAME, T::limits(robots(config)))?;
+        let listener = listener(node, config, T::NAME, T::limits(size(config)))?;
         Ok(Self {
             ports,
             listener,
@@ -409,7 +409,7 @@ impl<T: SliceTopic> SliceSubscriber<T> {
             .subscriber_builder()
             .create()
             .map_err(|e| setup_err(format!("create subscriber on `{}`", T::NAME), e))?;
-        let listener = listener(node, config, T::NAME, T::limits(robots(config)))?;
+        let listener = listener(node, config, T::NAME, T::limits(size(config)))?;
         Ok(Self {
             port,
             listener,

@@ -12,8 +12,8 @@ use crate::config::{BusConfig, SPARE_PORTS};
 use crate::error::{BusError, setup_err};
 use crate::topics::{
     AnalyzerStatusTopic, AssignmentTopic, BidsTopic, EVENT_PEER_DIED, FrameTopic, MapTopic,
-    MessageTopic, PresenceTopic, ProblemTopic, RecorderTopic, ReportTopic, SliceTopic, TopicLimits,
-    TruthTopic,
+    MessageTopic, PresenceTopic, ProblemTopic, RecorderTopic, ReportTopic, SliceTopic, SwarmSize,
+    TopicLimits, TruthTopic,
 };
 
 /// Keeps a run's services alive while the creating process runs (iceoryx2 removes a service
@@ -62,7 +62,7 @@ impl ServiceHandles {
             self.handles
                 .push(Box::new(open_message::<T>(node, config, shard)?));
         }
-        let limits = T::limits(robots(config));
+        let limits = T::limits(size(config));
         self.handles
             .push(Box::new(open_event(node, config, T::NAME, limits)?));
         Ok(())
@@ -75,7 +75,7 @@ impl ServiceHandles {
         config: &BusConfig,
     ) -> Result<(), BusError> {
         self.handles.push(Box::new(open_slice::<T>(node, config)?));
-        let limits = T::limits(robots(config));
+        let limits = T::limits(size(config));
         self.handles
             .push(Box::new(open_event(node, config, T::NAME, limits)?));
         Ok(())
@@ -84,6 +84,14 @@ impl ServiceHandles {
 
 pub(crate) fn robots(config: &BusConfig) -> usize {
     config.robots as usize
+}
+
+/// The run's robots and robot processes, which size its topics.
+pub(crate) fn size(config: &BusConfig) -> SwarmSize {
+    SwarmSize {
+        robots: config.robots as usize,
+        processes: config.robot_processes() as usize,
+    }
 }
 
 /// `swarm/<prefix>/<topic>`: the prefix already isolates runs; repeating it in the name makes
@@ -112,12 +120,12 @@ pub(crate) fn open_message<T: MessageTopic>(
     } else {
         service_name(config, &format!("{}-{shard}", T::NAME))?
     };
-    let limits = T::limits(robots(config));
+    let limits = T::limits(size(config));
     node.service_builder(&name)
         .publish_subscribe::<T::Msg>()
-        .max_publishers(T::shard_publishers(robots(config)))
+        .max_publishers(T::shard_publishers(size(config)))
         .max_subscribers(limits.subscribers)
-        .max_nodes(robots(config) + SPARE_PORTS)
+        .max_nodes(config.robot_processes() as usize + SPARE_PORTS)
         .subscriber_max_buffer_size(limits.buffer)
         .history_size(limits.history)
         .subscriber_max_borrowed_samples(1)
@@ -131,13 +139,13 @@ pub(crate) fn open_slice<T: SliceTopic>(
     config: &BusConfig,
 ) -> Result<SliceService<T>, BusError> {
     let name = service_name(config, T::NAME)?;
-    let limits = T::limits(robots(config));
+    let limits = T::limits(size(config));
     node.service_builder(&name)
         .publish_subscribe::<[T::Entry]>()
         .user_header::<T::Header>()
         .max_publishers(limits.publishers)
         .max_subscribers(limits.subscribers)
-        .max_nodes(robots(config) + SPARE_PORTS)
+        .max_nodes(config.robot_processes() as usize + SPARE_PORTS)
         .subscriber_max_buffer_size(limits.buffer)
         .history_size(limits.history)
         .subscriber_max_borrowed_samples(1)
@@ -157,7 +165,7 @@ pub(crate) fn open_event(
         .event()
         .max_notifiers(limits.publishers)
         .max_listeners(limits.subscribers)
-        .max_nodes(robots(config) + SPARE_PORTS)
+        .max_nodes(config.robot_processes() as usize + SPARE_PORTS)
         .notifier_dead_event(EventId::new(EVENT_PEER_DIED))
         .disable_notifier_created_event()
         .disable_notifier_dropped_event()

@@ -50,6 +50,28 @@ message!(
     BidsHeader
 );
 
+/// How large a run's swarm is: its robots, and the robot processes hosting them
+/// (`--robots-per-process`). Topics a robot publishes on have a port per robot (each robot
+/// keeps its own report stream); topics robots read have a port per robot process (one
+/// frame, map and assignment subscriber serves every robot of a process).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SwarmSize {
+    /// Robots of the run.
+    pub robots: usize,
+    /// Robot processes (at most `robots`).
+    pub processes: usize,
+}
+
+impl SwarmSize {
+    /// One process per robot, the paper's default.
+    pub fn one_per_process(robots: usize) -> Self {
+        Self {
+            robots,
+            processes: robots,
+        }
+    }
+}
+
 /// Queue and port limits of one topic, for a swarm of a given size.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TopicLimits {
@@ -69,12 +91,12 @@ pub trait MessageTopic: 'static {
     const NAME: &'static str;
     /// The message.
     type Msg: Message;
-    /// Limits of the topic for a run of `robots` robots: its publishers are the notifiers of
-    /// its one event service; each data service (shard) holds [`MessageTopic::shard_publishers`].
-    fn limits(robots: usize) -> TopicLimits;
+    /// Limits of the topic for a run of `size`: its publishers are the notifiers of its one
+    /// event service; each data service (shard) holds [`MessageTopic::shard_publishers`].
+    fn limits(size: SwarmSize) -> TopicLimits;
     /// Publishers of one of the topic's data services (shards).
-    fn shard_publishers(robots: usize) -> usize {
-        Self::limits(robots).publishers
+    fn shard_publishers(size: SwarmSize) -> usize {
+        Self::limits(size).publishers
     }
     /// Services the topic is spread over (its shards) in a run of `robots` robots. A sender
     /// publishes on one ([`MessageTopic::shard_of`]); a subscriber reads them all and sleeps
@@ -109,8 +131,8 @@ pub trait SliceTopic: 'static {
     type Header: Message + Default;
     /// One entry of the slice.
     type Entry: Copy + Debug + Default + ZeroCopySend + Validate + 'static;
-    /// Limits for a run of `robots` robots.
-    fn limits(robots: usize) -> TopicLimits;
+    /// Limits for a run of `size`.
+    fn limits(size: SwarmSize) -> TopicLimits;
     /// The longest slice for a run of `robots` robots.
     fn max_entries(robots: usize) -> usize;
     /// Checks that the header agrees with the slice length, before any entry is read.
@@ -124,10 +146,10 @@ pub struct MapTopic;
 impl MessageTopic for MapTopic {
     const NAME: &'static str = "map";
     type Msg = WorldMap;
-    fn limits(robots: usize) -> TopicLimits {
+    fn limits(size: SwarmSize) -> TopicLimits {
         TopicLimits {
             publishers: SPARE_PORTS,
-            subscribers: robots + SPARE_PORTS,
+            subscribers: size.processes + SPARE_PORTS,
             buffer: 1,
             history: 1,
         }
@@ -143,10 +165,10 @@ impl SliceTopic for FrameTopic {
     const NAME: &'static str = "frame";
     type Header = FrameHeader;
     type Entry = RobotSense;
-    fn limits(robots: usize) -> TopicLimits {
+    fn limits(size: SwarmSize) -> TopicLimits {
         TopicLimits {
             publishers: SPARE_PORTS,
-            subscribers: robots + SPARE_PORTS,
+            subscribers: size.processes + SPARE_PORTS,
             buffer: 1,
             history: 0,
         }
@@ -173,16 +195,16 @@ pub struct ReportTopic;
 impl MessageTopic for ReportTopic {
     const NAME: &'static str = "report";
     type Msg = RobotReport;
-    fn limits(robots: usize) -> TopicLimits {
+    fn limits(size: SwarmSize) -> TopicLimits {
         TopicLimits {
-            publishers: robots + SPARE_PORTS,
+            publishers: size.robots + SPARE_PORTS,
             subscribers: SPARE_PORTS,
             buffer: 4,
             history: 0,
         }
     }
-    fn shard_publishers(robots: usize) -> usize {
-        max_publishers_per_service(robots)
+    fn shard_publishers(size: SwarmSize) -> usize {
+        max_publishers_per_service(size.robots)
     }
     fn shards(robots: usize) -> usize {
         robots.div_ceil(REPORT_SHARD).max(1)
@@ -204,7 +226,7 @@ impl SliceTopic for ProblemTopic {
     const NAME: &'static str = "problem";
     type Header = ProblemHeader;
     type Entry = Candidate;
-    fn limits(_robots: usize) -> TopicLimits {
+    fn limits(_size: SwarmSize) -> TopicLimits {
         TopicLimits {
             publishers: SPARE_PORTS,
             subscribers: 4,
@@ -234,10 +256,10 @@ impl SliceTopic for AssignmentTopic {
     const NAME: &'static str = "assignment";
     type Header = AssignmentHeader;
     type Entry = RobotOrder;
-    fn limits(robots: usize) -> TopicLimits {
+    fn limits(size: SwarmSize) -> TopicLimits {
         TopicLimits {
             publishers: SPARE_PORTS,
-            subscribers: robots + SPARE_PORTS,
+            subscribers: size.processes + SPARE_PORTS,
             buffer: 2,
             history: 1,
         }
@@ -262,7 +284,7 @@ pub struct AnalyzerStatusTopic;
 impl MessageTopic for AnalyzerStatusTopic {
     const NAME: &'static str = "analyzer-status";
     type Msg = AnalyzerStatus;
-    fn limits(_robots: usize) -> TopicLimits {
+    fn limits(_size: SwarmSize) -> TopicLimits {
         TopicLimits {
             publishers: SPARE_PORTS,
             subscribers: 4,
@@ -278,7 +300,7 @@ pub struct PresenceTopic;
 impl MessageTopic for PresenceTopic {
     const NAME: &'static str = "presence";
     type Msg = Presence;
-    fn limits(_robots: usize) -> TopicLimits {
+    fn limits(_size: SwarmSize) -> TopicLimits {
         TopicLimits {
             publishers: SPARE_PORTS,
             subscribers: 4,
@@ -297,7 +319,7 @@ impl SliceTopic for TruthTopic {
     const NAME: &'static str = "truth";
     type Header = TruthHeader;
     type Entry = FireTruth;
-    fn limits(_robots: usize) -> TopicLimits {
+    fn limits(_size: SwarmSize) -> TopicLimits {
         TopicLimits {
             publishers: SPARE_PORTS,
             subscribers: 4,
@@ -329,10 +351,11 @@ impl SliceTopic for BidsTopic {
     const NAME: &'static str = "bids";
     type Header = BidsHeader;
     type Entry = BidStamp;
-    fn limits(robots: usize) -> TopicLimits {
+    fn limits(size: SwarmSize) -> TopicLimits {
         TopicLimits {
-            publishers: robots + SPARE_PORTS,
-            subscribers: robots + SPARE_PORTS,
+            // Every robot of a CBBA run reads its neighbours' bids (one robot per process).
+            publishers: size.robots + SPARE_PORTS,
+            subscribers: size.robots + SPARE_PORTS,
             buffer: 3,
             history: 0,
         }
@@ -357,7 +380,7 @@ pub struct RecorderTopic;
 impl MessageTopic for RecorderTopic {
     const NAME: &'static str = "recorder";
     type Msg = RecorderStatus;
-    fn limits(_robots: usize) -> TopicLimits {
+    fn limits(_size: SwarmSize) -> TopicLimits {
         TopicLimits {
             publishers: SPARE_PORTS,
             subscribers: 4,

@@ -151,12 +151,55 @@ pub struct RunConfig {
     pub remote: Option<crate::remote::RemoteConfig>,
     /// How the robot processes are scheduled.
     pub robot_scheduling: RobotScheduling,
+    /// Robots hosted by one robot process (`--robots-per-process`; 1, the paper's setting,
+    /// by default). See [`check_hosting`].
+    pub robots_per_process: u32,
     /// Record the run into this MCAP file (`run --record`).
     pub record: Option<PathBuf>,
     /// Serve the live view on this address (`run --live`).
     pub live: Option<SocketAddr>,
     /// How the robots run CBBA (with `--planner cbba`).
     pub cbba: CbbaOptions,
+}
+
+/// Robots one process may host (`--robots-per-process`).
+pub const MAX_ROBOTS_PER_PROCESS: u32 = 1024;
+
+/// Checks that `robots` robots, `per_process` to a process, fit the bus and the run: at most
+/// [`bus::MAX_ROBOT_PROCESSES`] processes; one robot per process under CBBA (each CBBA robot
+/// has bid ports of its own) and on other hosts (their agents start a process per robot).
+pub fn check_hosting(
+    robots: u32,
+    per_process: u32,
+    planner: PlannerChoice,
+    remote: bool,
+) -> Result<(), String> {
+    if !(1..=MAX_ROBOTS_PER_PROCESS).contains(&per_process) {
+        return Err(format!(
+            "--robots-per-process {per_process}: must be in 1..={MAX_ROBOTS_PER_PROCESS}"
+        ));
+    }
+    if per_process > 1 && planner == PlannerChoice::Cbba {
+        return Err(format!(
+            "--robots-per-process {per_process}: --planner cbba runs one robot per process \
+             (each CBBA robot has bid ports of its own)"
+        ));
+    }
+    if per_process > 1 && remote {
+        return Err(format!(
+            "--robots-per-process {per_process}: the hosts of --remote run one process per robot"
+        ));
+    }
+    let processes = robots.div_ceil(per_process) as usize;
+    if processes > bus::MAX_ROBOT_PROCESSES {
+        let least = (robots as usize).div_ceil(bus::MAX_ROBOT_PROCESSES);
+        return Err(format!(
+            "{robots} robots in {processes} processes: the bus holds at most {} robot \
+             processes; use --robots-per-process {least} or more",
+            bus::MAX_ROBOT_PROCESSES
+        ));
+    }
+    Ok(())
 }
 
 impl RunConfig {

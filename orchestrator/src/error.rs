@@ -39,6 +39,9 @@ pub enum RunError {
     /// The remote part of the run could not be set up.
     #[error(transparent)]
     Remote(#[from] crate::remote::RemoteError),
+    /// The robots do not fit their processes (`--robots-per-process`).
+    #[error("{0}")]
+    Hosting(String),
     /// A host (or a robot on one) was lost before the clock started.
     #[error("before the clock started: {0}")]
     LostAtStartup(String),

@@ -157,6 +157,13 @@ struct ProcessArgs {
     /// How the robot processes are scheduled.
     #[arg(long, value_enum, default_value = "batch")]
     robot_scheduling: RobotScheduling,
+    /// Robots hosted by one robot process: one wake-up and one set of bus ports for K
+    /// controllers, each robot keeping its own controller, stream and report. For swarms
+    /// beyond a machine's process budget (the bus holds 2048 robot processes); a fault on one
+    /// robot takes its whole process.
+    #[arg(long, value_name = "K", default_value_t = 1,
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(orchestrator::config::MAX_ROBOTS_PER_PROCESS)))]
+    robots_per_process: u32,
     /// CBBA: robots farther apart than this hear nothing from each other, metres [default:
     /// unlimited]. Consensus then runs over multi-hop neighbourhoods.
     #[arg(long, value_name = "METRES", value_parser = metres)]
@@ -188,6 +195,7 @@ impl ProcessArgs {
             progress: false,
             remote: None,
             robot_scheduling: self.robot_scheduling,
+            robots_per_process: self.robots_per_process,
             record: None,
             live: None,
             cbba: CbbaOptions {
@@ -502,6 +510,13 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
             has_analyzer: args.planner.has_analyzer(),
         })
         .map_err(bad)?;
+    orchestrator::config::check_hosting(
+        scenario.fleet().count,
+        args.process.robots_per_process,
+        args.planner,
+        !args.remote.is_empty(),
+    )
+    .map_err(bad)?;
     let remote = match (args.listen, args.secret_file) {
         (Some(listen), Some(secret_file)) => Some(orchestrator::remote::RemoteConfig {
             listen,

@@ -54,12 +54,19 @@ pub struct RunOptions {
     /// `--robot-scheduling` (absent in recordings made before it existed: the default).
     #[serde(default = "default_scheduling")]
     pub robot_scheduling: String,
+    /// `--robots-per-process` (absent in recordings made before it existed: 1).
+    #[serde(default = "one")]
+    pub robots_per_process: u32,
     /// `--comm-range` (CBBA), metres.
     #[serde(default)]
     pub comm_range: Option<f64>,
     /// `--cbba-learning`.
     #[serde(default = "default_learning")]
     pub cbba_learning: String,
+}
+
+fn one() -> u32 {
+    1
 }
 
 fn default_scheduling() -> String {
@@ -123,6 +130,7 @@ impl RunOptions {
                 .map(Corrupt::to_string)
                 .collect(),
             robot_scheduling: name(config.robot_scheduling),
+            robots_per_process: config.robots_per_process,
             comm_range: config.cbba.comm_range,
             cbba_learning: config.cbba.learning.name().to_string(),
         }
@@ -207,6 +215,11 @@ pub fn config_from_metadata(
     )?;
     let planner =
         PlannerChoice::from_str(&o.planner, false).map_err(value("options.planner", &o.planner))?;
+    crate::config::check_hosting(scenario.fleet().count, o.robots_per_process, planner, false)
+        .map_err(|reason| MetadataError::Invalid {
+            key: "options.robots_per_process",
+            reason,
+        })?;
     faults
         .check_run(RunShape {
             ticks: scenario.ticks(),
@@ -251,6 +264,7 @@ pub fn config_from_metadata(
         remote: None,
         robot_scheduling: RobotScheduling::from_str(&o.robot_scheduling, false)
             .map_err(value("options.robot_scheduling", &o.robot_scheduling))?,
+        robots_per_process: o.robots_per_process,
         record: None,
         live: None,
         cbba,
@@ -318,6 +332,7 @@ mod tests {
             },
             remote: None,
             robot_scheduling: RobotScheduling::Normal,
+            robots_per_process: 1,
             record: Some("r.mcap".into()),
             live: None,
             cbba: CbbaOptions {

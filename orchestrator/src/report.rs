@@ -215,6 +215,9 @@ pub struct Report {
     pub policy: String,
     /// Robots in the swarm.
     pub robots: u32,
+    /// Robots hosted by one robot process (`--robots-per-process`).
+    #[serde(default)]
+    pub robots_per_process: u32,
     /// Process id of each robot on this host, by robot id (robots on other hosts are left
     /// out: their pids are their hosts' own).
     pub robot_pids: Vec<u32>,
@@ -347,7 +350,8 @@ pub struct CorruptLine {
 /// One child process of the run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ProcessLine {
-    /// `robot:<id>`, `analyzer` or `planner`.
+    /// `robot:<id>` (`robots:<first>-<last>` for a process hosting several), `analyzer`,
+    /// `planner` or `recorder`.
     pub role: String,
     /// Its process id.
     pub pid: u32,

@@ -78,7 +78,15 @@ pub fn run(config: &RunConfig) -> Result<Report, RunError> {
             .as_ref()
             .map(|r| Remote::listen(r, &world))
             .transpose()?;
-        let bus_config = BusConfig::unique(&bus_base(), robots)?;
+        crate::config::check_hosting(
+            robots,
+            config.robots_per_process,
+            config.planner,
+            config.remote.is_some(),
+        )
+        .map_err(RunError::Hosting)?;
+        let bus_config =
+            BusConfig::unique(&bus_base(), robots)?.hosting(config.robots_per_process)?;
         // Declared first, dropped last: the files go after the children and the ports.
         let files = RunGuard::new(&bus_config);
         let mut swarm = Swarm::new();
@@ -99,7 +107,7 @@ pub fn run(config: &RunConfig) -> Result<Report, RunError> {
             .members()
             .iter()
             .map(|m| ProcessLine {
-                role: m.role.to_string(),
+                role: m.name(),
                 pid: m.pid,
                 exit: m
                     .exit()
@@ -259,6 +267,7 @@ fn build_report(
         clock: config.clock.name().to_string(),
         policy: config.planner.name().to_string(),
         robots: scenario.fleet().count,
+        robots_per_process: config.robots_per_process,
         robot_pids,
         robot_hosts: m.robot_hosts.clone(),
         hosts: m

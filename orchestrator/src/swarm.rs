@@ -56,10 +56,12 @@ pub enum SwarmError {
 /// One child process.
 #[derive(Debug)]
 pub struct Member {
-    /// What it is.
+    /// What it is (a process hosting several robots: the first of them).
     pub role: Role,
     /// Its process id.
     pub pid: u32,
+    /// Robots it hosts, ids `id..id + robots` of `Role::Robot(id)` (0 for the others).
+    pub robots: u32,
     child: Child,
     exit: Option<ExitStatus>,
 }
@@ -68,6 +70,37 @@ impl Member {
     /// How it ended, once it has.
     pub fn exit(&self) -> Option<ExitStatus> {
         self.exit
+    }
+
+    /// True if `role` runs in this process.
+    pub fn covers(&self, role: Role) -> bool {
+        match (self.role, role) {
+            (Role::Robot(first), Role::Robot(id)) => {
+                (first..first.saturating_add(self.robots)).contains(&id)
+            }
+            (mine, other) => mine == other,
+        }
+    }
+
+    /// What the process is, as reports name it: `robot:ID`, or `robots:FIRST-LAST` for a
+    /// process hosting several.
+    pub fn name(&self) -> String {
+        match self.role {
+            Role::Robot(first) if self.robots > 1 => {
+                format!("robots:{first}-{}", first + self.robots - 1)
+            }
+            role => role.to_string(),
+        }
+    }
+
+    /// Every role that runs in this process: each robot it hosts, or its one role.
+    pub fn roles(&self) -> Vec<Role> {
+        match self.role {
+            Role::Robot(first) => (first..first.saturating_add(self.robots))
+                .map(Role::Robot)
+                .collect(),
+            role => vec![role],
+        }
     }
 }
 
@@ -132,6 +165,30 @@ impl Swarm {
         subcommand: &str,
         args: &[OsString],
     ) -> Result<u32, SwarmError> {
+        let robots = u32::from(matches!(role, Role::Robot(_)));
+        self.spawn_hosting(role, robots, program, subcommand, args)
+    }
+
+    /// Starts a robot process hosting robots `first..first + robots`: their roles share its
+    /// pid, so a signal to one reaches all, and its end is each one's end.
+    pub fn spawn_robots(
+        &mut self,
+        first: u32,
+        robots: u32,
+        program: &Program,
+        args: &[OsString],
+    ) -> Result<u32, SwarmError> {
+        self.spawn_hosting(Role::Robot(first), robots, program, "robot", args)
+    }
+
+    fn spawn_hosting(
+        &mut self,
+        role: Role,
+        robots: u32,
+        program: &Program,
+        subcommand: &str,
+        args: &[OsString],
+    ) -> Result<u32, SwarmError> {
         let mut cmd = Command::new(&program.exe);
         cmd.arg(subcommand).args(args).args(&program.common_args);
         supervised(&mut cmd);
@@ -147,6 +204,7 @@ impl Swarm {
         self.members.push(Member {
             role,
             pid,
+            robots,
             child,
             exit: None,
         });
@@ -163,11 +221,12 @@ impl Swarm {
         self.members
             .iter()
             .rev()
-            .find(|m| m.role == role)
+            .find(|m| m.covers(role))
             .map(|m| m.pid)
     }
 
-    /// Collects children that have exited since the last call (non-blocking `waitpid`).
+    /// Collects children that have exited since the last call (non-blocking `waitpid`): every
+    /// role that ran in them, each robot of a hosting process.
     pub fn reap(&mut self) -> Vec<(Role, u32, ExitStatus)> {
         // Cleared before looking: an exit after this point sets it again.
         CHILD_EVENT.store(false, Ordering::SeqCst);
@@ -180,7 +239,7 @@ impl Swarm {
         for m in self.members.iter_mut().filter(|m| m.exit.is_none()) {
             if let Ok(Some(status)) = m.child.try_wait() {
                 m.exit = Some(status);
-                ended.push((m.role, m.pid, status));
+                ended.extend(m.roles().into_iter().map(|role| (role, m.pid, status)));
             }
         }
         ended
@@ -197,7 +256,7 @@ impl Swarm {
             .members
             .iter()
             .rev()
-            .find(|m| m.role == role && m.exit.is_none())
+            .find(|m| m.covers(role) && m.exit.is_none())
         {
             // SAFETY: kill(2) on the pid of an unreaped child: the pid cannot have been reused.
             Some(m) => unsafe { libc::kill(m.pid as libc::pid_t, signal) == 0 },
@@ -240,7 +299,7 @@ impl Swarm {
             if let Ok(status) = m.child.wait() {
                 m.exit = Some(status);
             }
-            killed.push(m.role);
+            killed.extend(m.roles());
         }
         killed
     }
@@ -436,6 +495,46 @@ mod tests {
         assert_eq!(killed, vec![Role::Robot(1)]);
         assert_eq!(swarm.running(), 0);
         assert_eq!(swarm.members()[0].exit().and_then(|s| s.code()), Some(3));
+    }
+
+    #[test]
+    fn a_hosting_process_is_each_of_its_robots() {
+        let mut swarm = Swarm::new();
+        let pid = swarm
+            .spawn_hosting(
+                Role::Robot(4),
+                3,
+                &true_program(),
+                "-c",
+                &["sleep 30".into()],
+            )
+            .unwrap();
+        assert_eq!(swarm.pid(Role::Robot(6)), Some(pid));
+        assert_eq!(swarm.pid(Role::Robot(7)), None);
+        assert_eq!(swarm.pid(Role::Robot(3)), None);
+        // A signal to one of its robots is a signal to the process.
+        assert!(swarm.signal(Role::Robot(5), libc::SIGKILL));
+        // Blocks until it has ended, leaving it to be reaped (WNOWAIT).
+        // SAFETY: waitid on our own child with a zeroed siginfo_t to fill.
+        unsafe {
+            let mut info: libc::siginfo_t = std::mem::zeroed();
+            libc::waitid(
+                libc::P_PID,
+                pid as libc::id_t,
+                &mut info,
+                libc::WEXITED | libc::WNOWAIT,
+            );
+        }
+        let ended: Vec<(Role, u32)> = swarm.reap().iter().map(|(r, p, _)| (*r, *p)).collect();
+        assert_eq!(
+            ended,
+            vec![
+                (Role::Robot(4), pid),
+                (Role::Robot(5), pid),
+                (Role::Robot(6), pid)
+            ]
+        );
+        assert_eq!(swarm.running(), 0);
     }
 
     #[test]

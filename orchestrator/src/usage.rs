@@ -72,7 +72,8 @@ fn parse_rollup(text: &str) -> Option<Memory> {
 #[derive(Debug)]
 pub(crate) struct CpuSnapshot {
     orchestrator_ns: Option<u64>,
-    children: Vec<(Role, u32, u64)>,
+    /// Role (a hosting process: its first robot), pid, robots hosted, CPU time.
+    children: Vec<(Role, u32, u32, u64)>,
 }
 
 impl CpuSnapshot {
@@ -84,7 +85,7 @@ impl CpuSnapshot {
                 .members()
                 .iter()
                 .filter(|m| m.exit().is_none())
-                .filter_map(|m| Some((m.role, m.pid, cpu_ns(m.pid)?)))
+                .filter_map(|m| Some((m.role, m.pid, m.robots, cpu_ns(m.pid)?)))
                 .collect(),
         }
     }
@@ -101,11 +102,11 @@ impl CpuSnapshot {
                 .map(|(b, a)| b.saturating_sub(a)),
             ..TickLoopCpu::default()
         };
-        for &(role, pid, before) in &self.children {
-            let Some(&(_, _, after)) = now
+        for &(role, pid, hosted, before) in &self.children {
+            let Some(&(_, _, _, after)) = now
                 .children
                 .iter()
-                .find(|(r, p, _)| *r == role && *p == pid)
+                .find(|(r, p, _, _)| *r == role && *p == pid)
             else {
                 continue;
             };
@@ -113,7 +114,7 @@ impl CpuSnapshot {
             match role {
                 Role::Robot(_) => {
                     cpu.robots_ns += spent;
-                    cpu.robots += 1;
+                    cpu.robots += hosted;
                 }
                 Role::Analyzer => cpu.analyzer_ns = Some(spent),
                 Role::Planner => cpu.planner_ns = Some(spent),

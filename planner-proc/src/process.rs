@@ -507,6 +507,7 @@ mod tests {
             prefix: "x_".into(),
             root: "/tmp/x".into(),
             robots: 5,
+            processes: None,
         };
         let args = PlannerArgs {
             policy: Policy::Greedy,

@@ -30,12 +30,14 @@ pub enum Policy {
 /// Command line of a robot process.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RobotArgs {
-    /// This robot's id (its index in the run's frames).
+    /// This robot's id (its index in the run's frames); with several `--kind`s, the first of
+    /// the consecutive ids this process hosts.
     #[arg(long)]
     pub id: u32,
-    /// This robot's type (index into the map's robot kinds): what hardware it runs on.
-    #[arg(long)]
-    pub kind: u32,
+    /// This robot's type (index into the map's robot kinds): what hardware it runs on. A list
+    /// (`--kind 0,0,1`) hosts one robot per entry in this process, ids `id`, `id + 1`, …
+    #[arg(long, value_delimiter = ',', num_args = 1.., required = true)]
+    pub kind: Vec<u32>,
     /// Policy.
     #[arg(long, value_enum, default_value = "nearest")]
     pub policy: Policy,
@@ -51,6 +53,14 @@ pub struct RobotArgs {
     /// The run's bus.
     #[command(flatten)]
     pub bus: BusConfig,
+}
+
+impl RobotArgs {
+    /// The ids of the robots this process hosts.
+    pub fn ids(&self) -> std::ops::Range<u32> {
+        let count = u32::try_from(self.kind.len()).unwrap_or(u32::MAX);
+        self.id..self.id.saturating_add(count)
+    }
 }
 
 /// Why a robot process stopped with an error.
@@ -75,6 +85,9 @@ pub enum RobotError {
         /// Robots in the run.
         robots: u32,
     },
+    /// The robots asked of this process do not fit it.
+    #[error("--kind: {0}")]
+    Hosting(String),
     /// The orchestrator died; the robot left.
     #[error("robot {0}: the orchestrator is gone")]
     Orphaned(u32),
@@ -100,41 +113,82 @@ pub fn status_code(status: Status) -> ControllerStatus {
     }
 }
 
-/// Runs one robot until the stop frame, a termination signal, or the orchestrator's death.
-pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
-    if args.id >= args.bus.robots {
+/// One robot of this process and its own report stream.
+struct Hosted {
+    robot: Robot,
+    out: bus::Publisher<ReportTopic>,
+}
+
+/// Checks what `args` asks this process to host: ids inside the run, and one robot only
+/// under CBBA (each CBBA robot has bid ports of its own).
+fn check_hosting(args: &RobotArgs) -> Result<(), RobotError> {
+    let ids = args.ids();
+    if args.kind.is_empty() {
+        return Err(RobotError::Hosting("no robot to host".into()));
+    }
+    if ids.end > args.bus.robots || (ids.end - ids.start) as usize != args.kind.len() {
         return Err(RobotError::Id {
-            id: args.id,
+            id: ids.end.saturating_sub(1).max(args.id),
             robots: args.bus.robots,
         });
     }
-    name_process(&format!("robot-{}", args.id));
+    if args.policy == Policy::Cbba && args.kind.len() > 1 {
+        return Err(RobotError::Hosting(format!(
+            "{} robots asked of one process; a CBBA process hosts one",
+            args.kind.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Runs the robots of this process until the stop frame, a termination signal, or the
+/// orchestrator's death. Several robots share one node, one subscriber per topic and one
+/// wake-up per frame; each keeps its own controller, exploration stream and report port.
+pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
+    check_hosting(args)?;
+    let name = match args.kind.len() {
+        1 => format!("robot-{}", args.id),
+        k => format!("robots-{}+{k}", args.id),
+    };
+    name_process(&name);
     let parent = std::os::unix::process::parent_id();
-    let bus = Bus::join(&args.bus, &format!("robot-{}", args.id))?;
+    let bus = Bus::join(&args.bus, &name)?;
     let map_in = bus.subscriber::<MapTopic>()?;
     let frames = bus.slice_subscriber::<FrameTopic>()?;
     let assignments = bus.slice_subscriber::<AssignmentTopic>()?;
-    let mut out = bus.publisher::<ReportTopic>(args.id)?;
+    let mut hosted = args
+        .ids()
+        .zip(&args.kind)
+        .map(|(id, &kind)| {
+            Ok(Hosted {
+                robot: Robot::new(args, id, kind),
+                out: bus.publisher::<ReportTopic>(id)?,
+            })
+        })
+        .collect::<Result<Vec<_>, BusError>>()?;
     let consensus_err = |source| RobotError::Consensus {
         robot: args.id,
         source,
     };
     let mut consensus = match args.policy {
         Policy::Cbba => Some(
-            Consensus::open(&bus, args.id, args.kind, &args.consensus).map_err(consensus_err)?,
+            Consensus::open(&bus, args.id, args.kind[0], &args.consensus).map_err(consensus_err)?,
         ),
         _ => None,
     };
     let set = WaitSet::new()?;
     let waiter = set.attach(&[&frames, &map_in])?;
-    out.send(RobotReport {
-        kind: ReportKind::HELLO,
-        ..Default::default()
-    })?;
+    for h in &mut hosted {
+        h.out.send(RobotReport {
+            kind: ReportKind::HELLO,
+            ..Default::default()
+        })?;
+    }
 
-    let mut robot = Robot::new(args);
     let mut ending = Ending::Stopped;
     let silence = Duration::from_secs_f64(args.orphan_check_s.max(0.05));
+    // Frame entries of this tick, one per hosted robot (reused: no allocation per tick).
+    let mut senses: Vec<Option<RobotSense>> = vec![None; hosted.len()];
     loop {
         match waiter.wait(silence)? {
             Wake::Terminate => {
@@ -152,67 +206,86 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             Wake::Ready { .. } => {}
         }
         // The map comes once; a copy sent again for a restarted process is not read.
-        if robot.controller.is_none()
+        if hosted[0].robot.controller.is_none()
             && let Some(map) = map_in.latest()?
         {
-            // Built before the first frame, so the clock never waits for a grid.
-            let kind = map
-                .kinds()
-                .get(args.kind as usize)
-                .copied()
-                .unwrap_or_default();
-            let controller = robot.build(&map, kind)?;
-            if let Some(c) = consensus.as_mut() {
-                c.start(&map, controller.navigator().grid().clone())
-                    .map_err(consensus_err)?;
+            for h in &mut hosted {
+                // Built before the first frame, so the clock never waits for a grid.
+                let kind = map
+                    .kinds()
+                    .get(h.robot.kind as usize)
+                    .copied()
+                    .unwrap_or_default();
+                let controller = h.robot.build(&map, kind)?;
+                if let Some(c) = consensus.as_mut() {
+                    c.start(&map, controller.navigator().grid().clone())
+                        .map_err(consensus_err)?;
+                }
+                h.robot.controller = Some(controller);
+                h.robot.map = Some(map);
+                let ready = h.robot.report(ReportKind::READY, 0, &idle());
+                h.out.send(ready)?;
             }
-            robot.controller = Some(controller);
-            robot.map = Some(map);
-            let ready = robot.report(ReportKind::READY, 0, &idle());
-            out.send(ready)?;
         }
         // An assignment built at tick t applies from frame t + 1 on: the orchestrator waits for
         // it before that frame. A robot scheduled late for frame t may already hold it; it
-        // waits here so that every robot acts on the same epoch at every tick.
+        // waits here so that every robot acts on the same epoch at every tick. The robots of
+        // one process take the same assignments, so the first one's state speaks for all.
         assignments.drain(|view| {
             let h = view.header();
-            if h.epoch <= robot.epoch || robot.pending.is_some_and(|p| p.epoch >= h.epoch) {
+            let first = &hosted[0].robot;
+            if h.epoch <= first.epoch || first.pending.is_some_and(|p| p.epoch >= h.epoch) {
                 assignments.reject(Rejection::Stale {
                     field: "assignment.epoch",
                 });
                 return;
             }
             // Far ahead of the clock: taken, it would hide every real assignment after it.
-            if let Err(why) = bus::check_not_ahead("assignment.epoch", h.epoch, robot.last_tick)
-                .and_then(|()| bus::check_not_ahead("assignment.tick", h.tick, robot.last_tick))
+            if let Err(why) = bus::check_not_ahead("assignment.epoch", h.epoch, first.last_tick)
+                .and_then(|()| bus::check_not_ahead("assignment.tick", h.tick, first.last_tick))
             {
                 assignments.reject(why);
                 return;
             }
-            let Ok(mine) = view.entry(args.id as usize) else {
-                return;
-            };
-            let goal = h.goals().get(mine.goal as usize).copied();
-            if mine.goal != NONE && goal.is_none() {
-                assignments.reject(Rejection::OutOfRange {
-                    field: "order.goal",
-                });
-                return;
+            let mut orders = Vec::with_capacity(hosted.len());
+            for robot in hosted.iter().map(|x| &x.robot) {
+                let Ok(mine) = view.entry(robot.id as usize) else {
+                    return;
+                };
+                let goal = h.goals().get(mine.goal as usize).copied();
+                if mine.goal != NONE && goal.is_none() {
+                    assignments.reject(Rejection::OutOfRange {
+                        field: "order.goal",
+                    });
+                    return;
+                }
+                orders.push(goal);
             }
-            robot.pending = Some(Pending {
-                epoch: h.epoch,
-                tick: h.tick,
-                goal,
-            });
+            for (x, goal) in hosted.iter_mut().zip(orders) {
+                x.robot.pending = Some(Pending {
+                    epoch: h.epoch,
+                    tick: h.tick,
+                    goal,
+                });
+            }
         })?;
-        let mut newest: Option<(u64, RobotSense)> = None;
+        let mut newest_tick: Option<u64> = None;
         let mut others = Vec::new();
         let mut stop = false;
         frames.drain(|view| {
             if view.header().flags.contains(FrameFlags::STOP) {
                 stop = true;
-            } else if let Ok(entry) = view.entry(args.id as usize) {
-                newest = Some((view.header().tick, entry));
+                return;
+            }
+            let entries: Option<Vec<RobotSense>> = hosted
+                .iter()
+                .map(|x| view.entry(x.robot.id as usize).ok())
+                .collect();
+            if let Some(entries) = entries {
+                for (slot, entry) in senses.iter_mut().zip(entries) {
+                    *slot = Some(entry);
+                }
+                newest_tick = Some(view.header().tick);
                 if consensus.is_some() {
                     others = peers(view);
                 }
@@ -221,31 +294,47 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
         if stop {
             break;
         }
-        if let Some((tick, sense)) = newest {
+        let Some(tick) = newest_tick else {
+            continue;
+        };
+        let (rejected, dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
+        for (i, (x, sense)) in hosted.iter_mut().zip(senses.iter_mut()).enumerate() {
+            let Some(sense) = sense.take() else {
+                continue;
+            };
             if let Some(c) = consensus.as_mut() {
-                robot.cbba_target = c.round(tick, &sense, &others).map_err(consensus_err)?;
+                x.robot.cbba_target = c.round(tick, &sense, &others).map_err(consensus_err)?;
             }
-            let mut report = robot.decide(tick, &sense)?;
-            let (rejected, dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
-            report.rejected += rejected;
-            report.dropped = dropped;
+            let mut report = x.robot.decide(tick, &sense)?;
+            // The process's ports are counted once, on its first robot (which alone reads
+            // the process's CPU time and memory, too).
+            if i == 0 {
+                report.rejected += rejected;
+                report.dropped = dropped;
+            }
             // Bids before the report: the orchestrator's next frame then finds every
             // robot's bids of this round queued at every neighbour.
             if let Some(c) = consensus.as_mut() {
                 c.send(tick).map_err(consensus_err)?;
             }
-            out.send(report)?;
+            x.out.send(report)?;
         }
     }
-    let mut bye = robot.report(ReportKind::BYE, robot.last_tick, &idle());
     let (rejected, dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
-    bye.rejected = robot.bad_input + rejected;
-    bye.dropped = dropped;
-    out.send(bye)?;
+    for (i, x) in hosted.iter_mut().enumerate() {
+        let last_tick = x.robot.last_tick;
+        let mut bye = x.robot.report(ReportKind::BYE, last_tick, &idle());
+        bye.rejected = x.robot.bad_input;
+        if i == 0 {
+            bye.rejected += rejected;
+            bye.dropped = dropped;
+        }
+        x.out.send(bye)?;
+    }
     Ok(ending)
 }
 
-/// Samples the robot's subscribers rejected and saw dropped so far.
+/// Samples the process's subscribers rejected and saw dropped so far.
 fn port_counts(
     frames: &bus::SliceSubscriber<FrameTopic>,
     map_in: &bus::Subscriber<MapTopic>,
@@ -304,15 +393,18 @@ struct Pending {
 }
 
 impl Robot {
-    fn new(args: &RobotArgs) -> Self {
+    fn new(args: &RobotArgs, id: u32, kind: u32) -> Self {
         Self {
-            id: args.id,
-            kind: args.kind,
+            id,
+            kind,
             policy: args.policy,
             map: None,
             controller: None,
             capacity: 1.0,
-            probe: ResourceProbe::new().ok(),
+            // The process's figures, read by its first robot only.
+            probe: (id == args.id)
+                .then(ResourceProbe::new)
+                .and_then(Result::ok),
             resources_every: args.resources_every.max(1),
             cpu_time_us: 0,
             rss_kib: 0,

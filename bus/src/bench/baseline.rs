@@ -18,7 +18,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 use super::probe::{ProbeHeader, ProbeWord};
 use crate::error::{BusError, io_err, setup_err};
 use crate::node::Bus;
-use crate::services::{self, robots};
+use crate::services::{self, robots, size};
 use crate::topics::{EVENT_SAMPLE, MessageTopic, SliceTopic, TopicLimits};
 use crate::waiter::Wake;
 
@@ -62,15 +62,14 @@ pub struct RawSliceSender<T: SliceTopic<Header = ProbeHeader, Entry = ProbeWord>
 impl<T: SliceTopic<Header = ProbeHeader, Entry = ProbeWord>> RawSliceSender<T> {
     /// A raw publisher and notifier on `T`'s services.
     pub fn new(bus: &Bus) -> Result<Self, BusError> {
-        let robots = robots(bus.config());
         let port = services::open_slice::<T>(bus.node(), bus.config())?
             .publisher_builder()
-            .initial_max_slice_len(T::max_entries(robots).max(1))
+            .initial_max_slice_len(T::max_entries(robots(bus.config())).max(1))
             .create()
             .map_err(|e| setup_err(format!("create raw publisher on `{}`", T::NAME), e))?;
         Ok(Self {
             port,
-            notifier: raw_notifier(bus, T::NAME, T::limits(robots))?,
+            notifier: raw_notifier(bus, T::NAME, T::limits(size(bus.config())))?,
             _topic: PhantomData,
         })
     }
@@ -105,14 +104,13 @@ pub struct RawSliceReceiver<T: SliceTopic<Header = ProbeHeader, Entry = ProbeWor
 impl<T: SliceTopic<Header = ProbeHeader, Entry = ProbeWord>> RawSliceReceiver<T> {
     /// A raw subscriber and listener on `T`'s services.
     pub fn new(bus: &Bus) -> Result<Self, BusError> {
-        let robots = robots(bus.config());
         let port = services::open_slice::<T>(bus.node(), bus.config())?
             .subscriber_builder()
             .create()
             .map_err(|e| setup_err(format!("create raw subscriber on `{}`", T::NAME), e))?;
         Ok(Self {
             port,
-            listener: raw_listener(bus, T::NAME, T::limits(robots))?,
+            listener: raw_listener(bus, T::NAME, T::limits(size(bus.config())))?,
             _topic: PhantomData,
         })
     }
@@ -145,7 +143,7 @@ impl<T: MessageTopic<Msg = ProbeHeader>> RawSender<T> {
             .map_err(|e| setup_err(format!("create raw publisher on `{}`", T::NAME), e))?;
         Ok(Self {
             port,
-            notifier: raw_notifier(bus, T::NAME, T::limits(robots(bus.config())))?,
+            notifier: raw_notifier(bus, T::NAME, T::limits(size(bus.config())))?,
             _topic: PhantomData,
         })
     }
@@ -178,7 +176,7 @@ impl<T: MessageTopic<Msg = ProbeHeader>> RawReceiver<T> {
             .map_err(|e| setup_err(format!("create raw subscriber on `{}`", T::NAME), e))?;
         Ok(Self {
             port,
-            listener: raw_listener(bus, T::NAME, T::limits(robots(bus.config())))?,
+            listener: raw_listener(bus, T::NAME, T::limits(size(bus.config())))?,
             _topic: PhantomData,
         })
     }

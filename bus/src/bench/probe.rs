@@ -6,7 +6,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::config::SPARE_PORTS;
 use crate::messages::Meta;
-use crate::topics::{Message, MessageTopic, SliceTopic, TopicLimits};
+use crate::topics::{Message, MessageTopic, SliceTopic, SwarmSize, TopicLimits};
 use crate::validate::{Limits, Rejection, Validate};
 
 /// The largest probe payload: 1 MiB.
@@ -103,7 +103,7 @@ impl SliceTopic for PingTopic {
     const NAME: &'static str = "probe_ping";
     type Header = ProbeHeader;
     type Entry = ProbeWord;
-    fn limits(_robots: usize) -> TopicLimits {
+    fn limits(_size: SwarmSize) -> TopicLimits {
         PAIR
     }
     fn max_entries(_robots: usize) -> usize {
@@ -121,7 +121,7 @@ impl SliceTopic for PongTopic {
     const NAME: &'static str = "probe_pong";
     type Header = ProbeHeader;
     type Entry = ProbeWord;
-    fn limits(_robots: usize) -> TopicLimits {
+    fn limits(_size: SwarmSize) -> TopicLimits {
         PAIR
     }
     fn max_entries(_robots: usize) -> usize {
@@ -139,10 +139,10 @@ impl SliceTopic for FanoutTopic {
     const NAME: &'static str = "probe_fanout";
     type Header = ProbeHeader;
     type Entry = ProbeWord;
-    fn limits(robots: usize) -> TopicLimits {
+    fn limits(size: SwarmSize) -> TopicLimits {
         TopicLimits {
             publishers: 2,
-            subscribers: robots + SPARE_PORTS,
+            subscribers: size.robots + SPARE_PORTS,
             buffer: 1,
             history: 0,
         }
@@ -168,9 +168,9 @@ pub const FANIN_MAX_MESSAGES: usize = 256;
 impl MessageTopic for FaninTopic {
     const NAME: &'static str = "probe_fanin";
     type Msg = ProbeHeader;
-    fn limits(robots: usize) -> TopicLimits {
+    fn limits(size: SwarmSize) -> TopicLimits {
         TopicLimits {
-            publishers: robots + SPARE_PORTS,
+            publishers: size.robots + SPARE_PORTS,
             subscribers: 2,
             buffer: FANIN_MAX_MESSAGES,
             history: 0,

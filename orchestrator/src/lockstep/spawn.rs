@@ -71,21 +71,26 @@ impl Lockstep<'_> {
         }
         let policy = robot_policy(self.config, &analyzer_file);
         let remote = self.remote.as_ref();
-        for robot in self
+        let local: Vec<_> = self
             .world
             .robots()
             .iter()
             .filter(|r| !remote.is_some_and(|x| x.is_remote(r.id)))
-        {
+            .collect();
+        // Consecutive ids share a process (`--robots-per-process`; remote robots are refused
+        // with more than one per process, so the local ids are `0..n`).
+        for group in local.chunks(self.config.robots_per_process.max(1) as usize) {
+            let first = group[0].id;
+            let kinds: Vec<String> = group.iter().map(|r| r.robot_type.to_string()).collect();
             let mut args: Vec<OsString> = vec![
                 "--id".into(),
-                robot.id.to_string().into(),
+                first.to_string().into(),
                 "--kind".into(),
-                robot.robot_type.to_string().into(),
+                kinds.join(",").into(),
             ];
             args.extend(policy.iter().cloned());
             self.swarm
-                .spawn(Role::Robot(robot.id), &self.program, "robot", &args)?;
+                .spawn_robots(first, group.len() as u32, &self.program, &args)?;
         }
         Ok(())
     }
