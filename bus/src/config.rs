@@ -36,10 +36,10 @@ pub struct BusConfig {
     /// Robots the run's services are sized for.
     #[arg(long = "bus-robots")]
     pub robots: u32,
-    /// Robot processes the run's services are sized for, when several robots share a process
-    /// (absent: one process per robot).
-    #[arg(long = "bus-robot-processes")]
-    pub processes: Option<u32>,
+    /// Robots per robot process, when several robots share a process (absent: one process
+    /// per robot): consecutive ids, `0..K` in the first process, `K..2K` in the next, …
+    #[arg(long = "bus-robots-per-process")]
+    pub per_process: Option<u32>,
 }
 
 impl BusConfig {
@@ -63,23 +63,28 @@ impl BusConfig {
             prefix: format!("{PREFIX_HEAD}{id}_"),
             root: base.join(format!("{ROOT_HEAD}{id}")),
             robots,
-            processes: None,
+            per_process: None,
         };
-        config.check()?;
+        // The process count is checked once it is known (`hosting`, and every use).
+        config.check_names()?;
         Ok(config)
     }
 
     /// The same run with its robots hosted `per_process` to a robot process.
     pub fn hosting(mut self, per_process: u32) -> Result<Self, BusError> {
-        let per_process = per_process.max(1);
-        self.processes = (per_process > 1).then(|| self.robots.div_ceil(per_process));
+        self.per_process = (per_process != 1).then_some(per_process);
         self.check()?;
         Ok(self)
     }
 
+    /// Robots per robot process.
+    pub fn robots_per_process(&self) -> u32 {
+        self.per_process.unwrap_or(1)
+    }
+
     /// Robot processes of the run.
     pub fn robot_processes(&self) -> u32 {
-        self.processes.unwrap_or(self.robots)
+        self.robots.div_ceil(self.robots_per_process().max(1))
     }
 
     /// The command-line arguments that reproduce this configuration in a child process.
@@ -92,8 +97,8 @@ impl BusConfig {
             "--bus-robots".into(),
             self.robots.to_string(),
         ];
-        if let Some(p) = self.processes {
-            args.extend(["--bus-robot-processes".into(), p.to_string()]);
+        if let Some(k) = self.per_process {
+            args.extend(["--bus-robots-per-process".into(), k.to_string()]);
         }
         args
     }
@@ -130,19 +135,31 @@ impl BusConfig {
 
     /// Checks the configuration without touching the system.
     pub fn check(&self) -> Result<(), BusError> {
-        if self.robots == 0 || self.robots as usize > MAX_ROBOTS {
+        self.check_names()?;
+        let k = self.robots_per_process();
+        if k == 0 || k > self.robots {
             return Err(BusError::Config(format!(
-                "the bus is sized for 1 to {MAX_ROBOTS} robots, {} requested",
+                "{k} robots per process: must be 1 to the run's {} robots",
                 self.robots
             )));
         }
         let processes = self.robot_processes();
-        if processes == 0 || processes > self.robots || processes as usize > MAX_ROBOT_PROCESSES {
+        if processes as usize > MAX_ROBOT_PROCESSES {
             return Err(BusError::Config(format!(
-                "the bus is sized for 1 to {} robot processes (at most one per robot), {} \
-                 requested",
-                MAX_ROBOT_PROCESSES.min(self.robots as usize),
-                processes
+                "the bus holds at most {MAX_ROBOT_PROCESSES} robot processes, {processes} \
+                 requested ({} robots, {k} per process)",
+                self.robots
+            )));
+        }
+        Ok(())
+    }
+
+    /// The robot count, the prefix and the root.
+    fn check_names(&self) -> Result<(), BusError> {
+        if self.robots == 0 || self.robots as usize > MAX_ROBOTS {
+            return Err(BusError::Config(format!(
+                "the bus is sized for 1 to {MAX_ROBOTS} robots, {} requested",
+                self.robots
             )));
         }
         if self.prefix.is_empty()
@@ -182,12 +199,11 @@ impl BusConfig {
         config.global.node.cleanup_dead_nodes_on_creation = false;
         config.global.node.cleanup_dead_nodes_on_destruction = false;
         config.global.service.cleanup_dead_nodes_on_open = false;
-        // Robots read through one subscriber per process and publish through a port each.
+        // A robot process has one port per topic, whatever the robots it hosts.
         let ports = self.robot_processes() as usize + SPARE_PORTS;
-        let robot_ports = self.robots as usize + SPARE_PORTS;
         let pubsub = &mut config.defaults.publish_subscribe;
         pubsub.max_nodes = ports;
-        pubsub.max_publishers = robot_ports;
+        pubsub.max_publishers = ports;
         pubsub.max_subscribers = ports;
         // Every publisher of a service may leave with a sample still queued (at the stop, or
         // killed); the subscriber keeps such connections until drained, so it needs room for
@@ -196,14 +212,14 @@ impl BusConfig {
         // each slot holds a connection of a few KiB in every subscriber of every process
         // (sized to the robot count, it was most of a robot's heap and time per tick).
         pubsub.subscriber_expired_connection_buffer =
-            crate::topics::max_publishers_per_service(self.robots as usize);
+            crate::topics::max_publishers_per_service(self.robot_processes() as usize);
         // A blocked publisher stalls the whole swarm; a full queue drops its oldest sample
         // instead, and the receiver counts the gap.
         pubsub.enable_safe_overflow = true;
         let event = &mut config.defaults.event;
         event.max_nodes = ports;
         event.max_listeners = ports;
-        event.max_notifiers = robot_ports;
+        event.max_notifiers = ports;
         Ok(config)
     }
 }
@@ -272,9 +288,9 @@ mod tests {
         assert_eq!(hosted.robot_processes(), 2048);
         assert!(c.clone().hosting(7).is_err());
         c.robots = 10;
-        c.processes = Some(11);
+        c.per_process = Some(11);
         assert!(c.check().is_err());
-        c.processes = Some(0);
+        c.per_process = Some(0);
         assert!(c.check().is_err());
     }
 
@@ -299,13 +315,17 @@ mod tests {
             ice.defaults.publish_subscribe.max_subscribers,
             100 + SPARE_PORTS
         );
-        assert_eq!(ice.defaults.event.max_notifiers, 10_000 + SPARE_PORTS);
+        assert_eq!(
+            ice.defaults.publish_subscribe.max_publishers,
+            100 + SPARE_PORTS
+        );
+        assert_eq!(ice.defaults.event.max_notifiers, 100 + SPARE_PORTS);
         // One per process is the default, and says so on no command line.
         let one = BusConfig::unique(&std::env::temp_dir(), 10)
             .unwrap()
             .hosting(1)
             .unwrap();
-        assert_eq!((one.processes, one.robot_processes()), (None, 10));
+        assert_eq!((one.per_process, one.robot_processes()), (None, 10));
     }
 
     #[test]

@@ -72,7 +72,18 @@ impl Bus {
 
     /// A publisher on a fixed-size topic; `sender` is stamped on every message.
     pub fn publisher<T: MessageTopic>(&self, sender: u32) -> Result<Publisher<T>, BusError> {
-        Publisher::new(&self.node, &self.config, sender)
+        Publisher::new(&self.node, &self.config, sender, 1)
+    }
+
+    /// A publisher on a fixed-size topic that speaks for senders `first..first + senders`
+    /// ([`Publisher::send_as`]), each with its own sequence: the one report port of a robot
+    /// process hosting several robots.
+    pub fn publisher_for<T: MessageTopic>(
+        &self,
+        first: u32,
+        senders: u32,
+    ) -> Result<Publisher<T>, BusError> {
+        Publisher::new(&self.node, &self.config, first, senders)
     }
 
     /// A subscriber on a fixed-size topic.

@@ -41,6 +41,41 @@ impl Stamp {
     }
 }
 
+/// The stamps of a port that speaks for senders `first..first + n` (a robot process hosting
+/// several robots): each sender keeps its own sequence.
+#[derive(Debug)]
+struct Stamps {
+    first: u32,
+    each: Vec<Stamp>,
+}
+
+impl Stamps {
+    fn new(first: u32, senders: u32) -> Self {
+        Self {
+            first,
+            each: (0..senders.max(1))
+                .map(|i| Stamp {
+                    sender: first.saturating_add(i),
+                    seq: 0,
+                })
+                .collect(),
+        }
+    }
+
+    fn next(&mut self, sender: u32) -> Result<Meta, BusError> {
+        let (first, n) = (self.first, self.each.len());
+        let slot = sender
+            .checked_sub(first)
+            .and_then(|i| self.each.get_mut(i as usize))
+            .ok_or_else(|| {
+                BusError::Config(format!(
+                    "sender {sender} is not one of this port's {n} senders from {first}"
+                ))
+            })?;
+        Ok(slot.next())
+    }
+}
+
 /// Per-sender sequence tracking: a gap means the queue overflowed and samples were lost.
 #[derive(Debug, Default)]
 struct Gaps {
@@ -123,16 +158,18 @@ fn listener(
 pub struct Publisher<T: MessageTopic> {
     port: IoxPublisher<ipc::Service, T::Msg, ()>,
     herald: Herald,
-    stamp: Stamp,
+    stamps: Stamps,
 }
 
 impl<T: MessageTopic> Publisher<T> {
+    /// A port for senders `sender..sender + senders`, on the shard of the first.
     pub(crate) fn new(
         node: &Node<ipc::Service>,
         config: &BusConfig,
         sender: u32,
+        senders: u32,
     ) -> Result<Self, BusError> {
-        let shard = T::shard_of(sender, robots(config));
+        let shard = T::shard_of(sender, size(config));
         let port = services::open_message::<T>(node, config, shard)?
             .publisher_builder()
             .create()
@@ -141,13 +178,19 @@ impl<T: MessageTopic> Publisher<T> {
         Ok(Self {
             port,
             herald,
-            stamp: Stamp { sender, seq: 0 },
+            stamps: Stamps::new(sender, senders),
         })
     }
 
     /// Stamps `msg` (schema, sender, sequence, time), publishes it and wakes the subscribers.
-    pub fn send(&mut self, mut msg: T::Msg) -> Result<(), BusError> {
-        *msg.meta_mut() = self.stamp.next();
+    pub fn send(&mut self, msg: T::Msg) -> Result<(), BusError> {
+        self.send_as(self.stamps.first, msg)
+    }
+
+    /// [`Publisher::send`] for `sender`, one of the senders the port was made for, with that
+    /// sender's own sequence.
+    pub fn send_as(&mut self, sender: u32, mut msg: T::Msg) -> Result<(), BusError> {
+        *msg.meta_mut() = self.stamps.next(sender)?;
         self.send_unstamped(msg)
     }
 
@@ -272,7 +315,7 @@ pub struct Subscriber<T: MessageTopic> {
 
 impl<T: MessageTopic> Subscriber<T> {
     pub(crate) fn new(node: &Node<ipc::Service>, config: &BusConfig) -> Result<Self, BusError> {
-        let ports = (0..T::shards(robots(config)))
+        let ports = (0..T::shards(size(config)))
             .map(|shard| {
                 services::open_message::<T>(node, config, shard)?
                     .subscriber_builder()

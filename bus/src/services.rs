@@ -58,7 +58,7 @@ impl ServiceHandles {
         node: &Node<ipc::Service>,
         config: &BusConfig,
     ) -> Result<(), BusError> {
-        for shard in 0..T::shards(robots(config)) {
+        for shard in 0..T::shards(size(config)) {
             self.handles
                 .push(Box::new(open_message::<T>(node, config, shard)?));
         }
@@ -91,6 +91,7 @@ pub(crate) fn size(config: &BusConfig) -> SwarmSize {
     SwarmSize {
         robots: config.robots as usize,
         processes: config.robot_processes() as usize,
+        per_process: config.robots_per_process() as usize,
     }
 }
 

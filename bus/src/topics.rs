@@ -51,15 +51,17 @@ message!(
 );
 
 /// How large a run's swarm is: its robots, and the robot processes hosting them
-/// (`--robots-per-process`). Topics a robot publishes on have a port per robot (each robot
-/// keeps its own report stream); topics robots read have a port per robot process (one
-/// frame, map and assignment subscriber serves every robot of a process).
+/// (`--robots-per-process`). A robot process has one port per topic whatever the robots it
+/// hosts: one frame, map and assignment subscriber serves all of them, and one report
+/// publisher carries each robot's own stream (its id as sender, its own sequence numbers).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SwarmSize {
     /// Robots of the run.
     pub robots: usize,
     /// Robot processes (at most `robots`).
     pub processes: usize,
+    /// Robots per process: robot `i` runs in process `i / per_process`.
+    pub per_process: usize,
 }
 
 impl SwarmSize {
@@ -68,6 +70,7 @@ impl SwarmSize {
         Self {
             robots,
             processes: robots,
+            per_process: 1,
         }
     }
 }
@@ -98,29 +101,30 @@ pub trait MessageTopic: 'static {
     fn shard_publishers(size: SwarmSize) -> usize {
         Self::limits(size).publishers
     }
-    /// Services the topic is spread over (its shards) in a run of `robots` robots. A sender
+    /// Services the topic is spread over (its shards) in a run of `size`. A sender
     /// publishes on one ([`MessageTopic::shard_of`]); a subscriber reads them all and sleeps
     /// on the topic's one doorbell.
-    fn shards(_robots: usize) -> usize {
+    fn shards(_size: SwarmSize) -> usize {
         1
     }
     /// The shard that `sender` publishes on.
-    fn shard_of(_sender: u32, _robots: usize) -> usize {
+    fn shard_of(_sender: u32, _size: SwarmSize) -> usize {
         0
     }
 }
 
-/// Robots whose reports share one service. iceoryx2 0.10 walks a subscriber's connections
+/// Robot processes whose reports share one service. iceoryx2 0.10 walks a subscriber's connections
 /// from the first on every `receive`, so draining one sample from each of `n` publishers of a
 /// service costs `n²/2` looks; with 1000 robots on one service that was most of the
 /// orchestrator's and the Analyzer's CPU time per tick. In shards of this many it is
 /// `n · 16`.
 pub const REPORT_SHARD: usize = 32;
 
-/// Publishers that any one service of a run of `robots` robots may have: what a subscriber's
-/// buffer of connections to publishers that left with samples still queued must hold.
-pub fn max_publishers_per_service(robots: usize) -> usize {
-    robots.min(REPORT_SHARD) + SPARE_PORTS
+/// Publishers that any one service of a run of `processes` robot processes may have: what a
+/// subscriber's buffer of connections to publishers that left with samples still queued must
+/// hold.
+pub fn max_publishers_per_service(processes: usize) -> usize {
+    processes.min(REPORT_SHARD) + SPARE_PORTS
 }
 
 /// A topic whose samples are a header plus a slice of entries (sized per run).
@@ -187,9 +191,10 @@ impl SliceTopic for FrameTopic {
     }
 }
 
-/// Robot reports: a publisher per robot, read by the orchestrator (and the analyzer), in
-/// shards of [`REPORT_SHARD`] robots (robot `i` on shard `i / REPORT_SHARD`; other senders on
-/// the last). Buffer 4 covers hello, one tick and bye in flight per robot.
+/// Robot reports: a publisher per robot process, read by the orchestrator (and the analyzer),
+/// in shards of [`REPORT_SHARD`] processes (robot `i` of a run with `K` per process on shard
+/// `i / K / REPORT_SHARD`; other senders on the last). Buffer 4 per hosted robot covers hello,
+/// one tick and bye in flight for each.
 #[derive(Debug)]
 pub struct ReportTopic;
 impl MessageTopic for ReportTopic {
@@ -197,20 +202,22 @@ impl MessageTopic for ReportTopic {
     type Msg = RobotReport;
     fn limits(size: SwarmSize) -> TopicLimits {
         TopicLimits {
-            publishers: size.robots + SPARE_PORTS,
+            publishers: size.processes + SPARE_PORTS,
             subscribers: SPARE_PORTS,
-            buffer: 4,
+            // Hello, a tick and bye in flight for every robot of the process.
+            buffer: 4 * size.per_process.max(1),
             history: 0,
         }
     }
     fn shard_publishers(size: SwarmSize) -> usize {
-        max_publishers_per_service(size.robots)
+        max_publishers_per_service(size.processes)
     }
-    fn shards(robots: usize) -> usize {
-        robots.div_ceil(REPORT_SHARD).max(1)
+    fn shards(size: SwarmSize) -> usize {
+        size.processes.div_ceil(REPORT_SHARD).max(1)
     }
-    fn shard_of(sender: u32, robots: usize) -> usize {
-        (sender as usize / REPORT_SHARD).min(Self::shards(robots) - 1)
+    fn shard_of(sender: u32, size: SwarmSize) -> usize {
+        let process = sender as usize / size.per_process.max(1);
+        (process / REPORT_SHARD).min(Self::shards(size) - 1)
     }
 }
 

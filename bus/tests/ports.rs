@@ -195,3 +195,40 @@ fn unknown_wire_codes_are_rejected_and_counted() {
         })
     );
 }
+
+#[test]
+fn one_port_speaks_for_the_robots_of_a_process_each_with_its_own_stream() {
+    let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 10).unwrap();
+    // Robots 0..10, 4 to a process: robots 4..8 share the second process's one report port.
+    let config = config.hosting(4).unwrap();
+    {
+        let owner = Bus::join(&config, "orchestrator").unwrap();
+        let _services = owner.create_services().unwrap();
+        let process = Bus::join(&config, "robots-4+4").unwrap();
+        let inbox = owner.subscriber::<ReportTopic>().unwrap();
+        let mut outbox = process.publisher_for::<ReportTopic>(4, 4).unwrap();
+        // Every robot of the process sends hello, a tick and bye before anyone reads: the
+        // queue holds them all (4 per hosted robot), none is dropped.
+        for round in 0..3 {
+            for id in 4..8 {
+                outbox.send_as(id, report(round)).unwrap();
+            }
+        }
+        // Robot 8 is not this port's: refused, nothing sent.
+        assert!(outbox.send_as(8, report(9)).is_err());
+        assert!(outbox.send_as(3, report(9)).is_err());
+        let mut got = Vec::new();
+        inbox
+            .drain(|r| got.push((r.meta.sender, r.meta.seq)))
+            .unwrap();
+        got.sort_unstable();
+        let expected: Vec<(u32, u64)> = (4..8)
+            .flat_map(|id| (1..=3).map(move |seq| (id, seq)))
+            .collect();
+        assert_eq!(got, expected);
+        assert_eq!(inbox.stats().dropped(), 0);
+        assert_eq!(inbox.stats().rejected(), 0);
+    }
+    bus::liveness::purge(&config).unwrap();
+    assert!(bus::liveness::leftovers(&config).unwrap().is_empty());
+}

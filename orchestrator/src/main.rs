@@ -357,9 +357,10 @@ struct BenchScaleArgs {
     /// Scenario file (TOML); default: the paper's experiment, embedded.
     #[arg(long)]
     scenario: Option<PathBuf>,
-    /// Swarm sizes, comma-separated; the first is the one the others are compared with.
+    /// Swarm sizes, comma-separated, each `N` (robots, one per process) or `N/K` (K robots
+    /// per process); the first is the one the others are compared with.
     #[arg(long, value_delimiter = ',', default_value = "100,1000")]
-    sizes: Vec<u32>,
+    sizes: Vec<orchestrator::bench::scale::SwarmShape>,
     /// Ticks per run.
     #[arg(long, default_value_t = 200,
           value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_TICKS)))]
@@ -724,10 +725,17 @@ fn bench_scale(args: BenchScaleArgs) -> anyhow::Result<()> {
         .with_context(|| format!("--sizes {robots}"))
     };
     // Every size is checked against the scenario and the bus before the first run starts.
-    for &robots in &args.sizes {
-        load(robots)?;
+    for size in &args.sizes {
+        load(size.robots)?;
+        orchestrator::config::check_hosting(
+            size.robots,
+            size.per_process,
+            PlannerChoice::Fips,
+            false,
+        )
+        .map_err(|e| bad(format!("--sizes {size}: {e}")))?;
     }
-    let scenario = load(args.sizes[0])?;
+    let scenario = load(args.sizes[0].robots)?;
     let out_dir = args
         .out
         .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-bench-scale", scenario.name())));
@@ -735,14 +743,17 @@ fn bench_scale(args: BenchScaleArgs) -> anyhow::Result<()> {
     let config = orchestrator::bench::scale::ScaleConfig {
         base: args.process.config(scenario.clone(), out_dir.clone())?,
         scenario,
-        robots: args.sizes,
+        sizes: args.sizes,
         rounds: args.rounds,
         out_dir: out_dir.clone(),
     };
-    let bench = orchestrator::bench::scale::bench(&config, |robots, round, report| {
+    let bench = orchestrator::bench::scale::bench(&config, |size, round, report| {
         eprintln!(
-            "{robots:>6} robots, round {round}: {:.1} ticks/s, tick p50 {:.3} ms, start-up {:.2} s",
-            report.ticks_per_s, report.tick_ms.p50, report.startup_s
+            "{:>9} robots, round {round}: {:.1} ticks/s, tick p50 {:.3} ms, start-up {:.2} s",
+            size.to_string(),
+            report.ticks_per_s,
+            report.tick_ms.p50,
+            report.startup_s
         );
     })
     .context("bench-scale failed")?;

@@ -507,7 +507,7 @@ mod tests {
             prefix: "x_".into(),
             root: "/tmp/x".into(),
             robots: 5,
-            processes: None,
+            per_process: None,
         };
         let args = PlannerArgs {
             policy: Policy::Greedy,

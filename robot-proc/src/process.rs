@@ -113,12 +113,6 @@ pub fn status_code(status: Status) -> ControllerStatus {
     }
 }
 
-/// One robot of this process and its own report stream.
-struct Hosted {
-    robot: Robot,
-    out: bus::Publisher<ReportTopic>,
-}
-
 /// Checks what `args` asks this process to host: ids inside the run, and one robot only
 /// under CBBA (each CBBA robot has bid ports of its own).
 fn check_hosting(args: &RobotArgs) -> Result<(), RobotError> {
@@ -142,8 +136,9 @@ fn check_hosting(args: &RobotArgs) -> Result<(), RobotError> {
 }
 
 /// Runs the robots of this process until the stop frame, a termination signal, or the
-/// orchestrator's death. Several robots share one node, one subscriber per topic and one
-/// wake-up per frame; each keeps its own controller, exploration stream and report port.
+/// orchestrator's death. Several robots share one node, one port per topic and one wake-up
+/// per frame; each keeps its own controller, exploration stream and report stream (its id as
+/// sender, its own sequence, on the process's one report port).
 pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
     check_hosting(args)?;
     let name = match args.kind.len() {
@@ -156,16 +151,12 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
     let map_in = bus.subscriber::<MapTopic>()?;
     let frames = bus.slice_subscriber::<FrameTopic>()?;
     let assignments = bus.slice_subscriber::<AssignmentTopic>()?;
-    let mut hosted = args
+    let mut hosted: Vec<Robot> = args
         .ids()
         .zip(&args.kind)
-        .map(|(id, &kind)| {
-            Ok(Hosted {
-                robot: Robot::new(args, id, kind),
-                out: bus.publisher::<ReportTopic>(id)?,
-            })
-        })
-        .collect::<Result<Vec<_>, BusError>>()?;
+        .map(|(id, &kind)| Robot::new(args, id, kind))
+        .collect();
+    let mut out = bus.publisher_for::<ReportTopic>(args.id, hosted.len() as u32)?;
     let consensus_err = |source| RobotError::Consensus {
         robot: args.id,
         source,
@@ -178,11 +169,14 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
     };
     let set = WaitSet::new()?;
     let waiter = set.attach(&[&frames, &map_in])?;
-    for h in &mut hosted {
-        h.out.send(RobotReport {
-            kind: ReportKind::HELLO,
-            ..Default::default()
-        })?;
+    for robot in &hosted {
+        out.send_as(
+            robot.id,
+            RobotReport {
+                kind: ReportKind::HELLO,
+                ..Default::default()
+            },
+        )?;
     }
 
     let mut ending = Ending::Stopped;
@@ -206,25 +200,25 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             Wake::Ready { .. } => {}
         }
         // The map comes once; a copy sent again for a restarted process is not read.
-        if hosted[0].robot.controller.is_none()
+        if hosted[0].controller.is_none()
             && let Some(map) = map_in.latest()?
         {
-            for h in &mut hosted {
+            for robot in &mut hosted {
                 // Built before the first frame, so the clock never waits for a grid.
                 let kind = map
                     .kinds()
-                    .get(h.robot.kind as usize)
+                    .get(robot.kind as usize)
                     .copied()
                     .unwrap_or_default();
-                let controller = h.robot.build(&map, kind)?;
+                let controller = robot.build(&map, kind)?;
                 if let Some(c) = consensus.as_mut() {
                     c.start(&map, controller.navigator().grid().clone())
                         .map_err(consensus_err)?;
                 }
-                h.robot.controller = Some(controller);
-                h.robot.map = Some(map);
-                let ready = h.robot.report(ReportKind::READY, 0, &idle());
-                h.out.send(ready)?;
+                robot.controller = Some(controller);
+                robot.map = Some(map);
+                let ready = robot.report(ReportKind::READY, 0, &idle());
+                out.send_as(robot.id, ready)?;
             }
         }
         // An assignment built at tick t applies from frame t + 1 on: the orchestrator waits for
@@ -233,7 +227,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
         // one process take the same assignments, so the first one's state speaks for all.
         assignments.drain(|view| {
             let h = view.header();
-            let first = &hosted[0].robot;
+            let first = &hosted[0];
             if h.epoch <= first.epoch || first.pending.is_some_and(|p| p.epoch >= h.epoch) {
                 assignments.reject(Rejection::Stale {
                     field: "assignment.epoch",
@@ -248,7 +242,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
                 return;
             }
             let mut orders = Vec::with_capacity(hosted.len());
-            for robot in hosted.iter().map(|x| &x.robot) {
+            for robot in &hosted {
                 let Ok(mine) = view.entry(robot.id as usize) else {
                     return;
                 };
@@ -261,8 +255,8 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
                 }
                 orders.push(goal);
             }
-            for (x, goal) in hosted.iter_mut().zip(orders) {
-                x.robot.pending = Some(Pending {
+            for (robot, goal) in hosted.iter_mut().zip(orders) {
+                robot.pending = Some(Pending {
                     epoch: h.epoch,
                     tick: h.tick,
                     goal,
@@ -279,7 +273,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             }
             let entries: Option<Vec<RobotSense>> = hosted
                 .iter()
-                .map(|x| view.entry(x.robot.id as usize).ok())
+                .map(|robot| view.entry(robot.id as usize).ok())
                 .collect();
             if let Some(entries) = entries {
                 for (slot, entry) in senses.iter_mut().zip(entries) {
@@ -298,14 +292,14 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             continue;
         };
         let (rejected, dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
-        for (i, (x, sense)) in hosted.iter_mut().zip(senses.iter_mut()).enumerate() {
+        for (i, (robot, sense)) in hosted.iter_mut().zip(senses.iter_mut()).enumerate() {
             let Some(sense) = sense.take() else {
                 continue;
             };
             if let Some(c) = consensus.as_mut() {
-                x.robot.cbba_target = c.round(tick, &sense, &others).map_err(consensus_err)?;
+                robot.cbba_target = c.round(tick, &sense, &others).map_err(consensus_err)?;
             }
-            let mut report = x.robot.decide(tick, &sense)?;
+            let mut report = robot.decide(tick, &sense)?;
             // The process's ports are counted once, on its first robot (which alone reads
             // the process's CPU time and memory, too).
             if i == 0 {
@@ -317,19 +311,19 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             if let Some(c) = consensus.as_mut() {
                 c.send(tick).map_err(consensus_err)?;
             }
-            x.out.send(report)?;
+            out.send_as(robot.id, report)?;
         }
     }
     let (rejected, dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
-    for (i, x) in hosted.iter_mut().enumerate() {
-        let last_tick = x.robot.last_tick;
-        let mut bye = x.robot.report(ReportKind::BYE, last_tick, &idle());
-        bye.rejected = x.robot.bad_input;
+    for (i, robot) in hosted.iter_mut().enumerate() {
+        let last_tick = robot.last_tick;
+        let mut bye = robot.report(ReportKind::BYE, last_tick, &idle());
+        bye.rejected = robot.bad_input;
         if i == 0 {
             bye.rejected += rejected;
             bye.dropped = dropped;
         }
-        x.out.send(bye)?;
+        out.send_as(robot.id, bye)?;
     }
     Ok(ending)
 }

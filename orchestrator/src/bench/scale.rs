@@ -13,13 +13,53 @@ use crate::report::{Report, write_atomic};
 use crate::run::run;
 use crate::scenario::Scenario;
 
+/// One swarm size of the benchmark: `N` robots, `K` to a process (`N/K` on the command line;
+/// `N` alone is one per process).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SwarmShape {
+    /// Robots.
+    pub robots: u32,
+    /// Robots per robot process.
+    pub per_process: u32,
+}
+
+impl std::str::FromStr for SwarmShape {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let number = |t: &str, what: &str| {
+            t.trim()
+                .parse::<u32>()
+                .ok()
+                .filter(|&n| n > 0)
+                .ok_or_else(|| format!("`{text}`: {what} must be a whole number above 0"))
+        };
+        let (robots, per_process) = match text.split_once('/') {
+            Some((n, k)) => (number(n, "robots")?, number(k, "robots per process")?),
+            None => (number(text, "robots")?, 1),
+        };
+        Ok(Self {
+            robots,
+            per_process,
+        })
+    }
+}
+
+impl std::fmt::Display for SwarmShape {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.per_process {
+            1 => write!(f, "{}", self.robots),
+            k => write!(f, "{}/{k}", self.robots),
+        }
+    }
+}
+
 /// What a scale benchmark needs.
 #[derive(Debug, Clone)]
 pub struct ScaleConfig {
-    /// Scenario (overrides applied); its robot count is replaced by each of `robots`.
+    /// Scenario (overrides applied); its robot count is replaced by each of `sizes`.
     pub scenario: Scenario,
     /// Swarm sizes, in table order.
-    pub robots: Vec<u32>,
+    pub sizes: Vec<SwarmShape>,
     /// Runs per size; the sizes take turns, so that a change of the machine's load falls on
     /// all of them.
     pub rounds: u32,
@@ -32,8 +72,10 @@ pub struct ScaleConfig {
 /// One swarm size: medians over its runs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ScaleRow {
-    /// Robots (one process each).
+    /// Robots.
     pub robots: u32,
+    /// Robots per robot process.
+    pub robots_per_process: u32,
     /// Runs taken.
     pub runs: usize,
     /// Ticks per second of wall time in the tick loop.
@@ -52,6 +94,10 @@ pub struct ScaleRow {
     pub robot_cpu_us_per_tick: f64,
     /// CPU of the orchestrator's tick thread per tick, microseconds.
     pub orchestrator_cpu_us_per_tick: Option<f64>,
+    /// CPU of the Analyzer per tick, microseconds.
+    pub analyzer_cpu_us_per_tick: Option<f64>,
+    /// CPU of the planner per tick, microseconds.
+    pub planner_cpu_us_per_tick: Option<f64>,
     /// Robot-ticks that missed the tick bound, summed over the runs.
     pub missed_ticks: u64,
     /// True if every run of this size wrote the same timeline.
@@ -81,36 +127,39 @@ pub struct ScaleBench {
 /// `<out>/robots-<n>/round-<k>/`, the table into `<out>/bench-scale.json`, and returns it.
 pub fn bench(
     config: &ScaleConfig,
-    mut progress: impl FnMut(u32, u32, &Report),
+    mut progress: impl FnMut(SwarmShape, u32, &Report),
 ) -> Result<ScaleBench, RunError> {
     let load_before = load_average();
-    let mut reports: Vec<Vec<Report>> = vec![Vec::new(); config.robots.len()];
-    let mut timelines: Vec<Vec<Vec<u8>>> = vec![Vec::new(); config.robots.len()];
+    let mut reports: Vec<Vec<Report>> = vec![Vec::new(); config.sizes.len()];
+    let mut timelines: Vec<Vec<Vec<u8>>> = vec![Vec::new(); config.sizes.len()];
     for round in 0..config.rounds.max(1) {
-        for (k, &robots) in config.robots.iter().enumerate() {
+        for (k, &size) in config.sizes.iter().enumerate() {
             let out_dir = config
                 .out_dir
-                .join(format!("robots-{robots}"))
+                .join(format!("robots-{}-per-{}", size.robots, size.per_process))
                 .join(format!("round-{round}"));
             let run_config = RunConfig {
-                scenario: config.scenario.with_overrides(Some(robots), None, None)?,
+                scenario: config
+                    .scenario
+                    .with_overrides(Some(size.robots), None, None)?,
                 out_dir: out_dir.clone(),
                 progress: false,
+                robots_per_process: size.per_process,
                 ..config.base.clone()
             };
             let report = run(&run_config)?;
-            progress(robots, round, &report);
+            progress(size, round, &report);
             // A missing timeline compares as empty: unequal to a written one.
             timelines[k].push(std::fs::read(out_dir.join("timeline.csv")).unwrap_or_default());
             reports[k].push(report);
         }
     }
     let rows: Vec<ScaleRow> = config
-        .robots
+        .sizes
         .iter()
         .zip(&reports)
         .zip(&timelines)
-        .map(|((&robots, runs), lines)| row(robots, runs, lines))
+        .map(|((&size, runs), lines)| row(size, runs, lines))
         .collect();
     let first = rows.first().map_or(0.0, |r| r.tick_p50_ms);
     let bench = ScaleBench {
@@ -136,14 +185,16 @@ pub fn bench(
     Ok(bench)
 }
 
-fn row(robots: u32, runs: &[Report], timelines: &[Vec<u8>]) -> ScaleRow {
+fn row(size: SwarmShape, runs: &[Report], timelines: &[Vec<u8>]) -> ScaleRow {
     let med = |f: &dyn Fn(&Report) -> f64| median(runs.iter().map(f).collect());
-    let orchestrator: Vec<f64> = runs
-        .iter()
-        .filter_map(|r| r.cpu_us_per_tick.orchestrator)
-        .collect();
+    // The median of a figure some runs may lack (a process that did not run throughout).
+    let some = |f: &dyn Fn(&Report) -> Option<f64>| {
+        let v: Vec<f64> = runs.iter().filter_map(f).collect();
+        (!v.is_empty()).then(|| median(v))
+    };
     ScaleRow {
-        robots,
+        robots: size.robots,
+        robots_per_process: size.per_process,
         runs: runs.len(),
         ticks_per_s: med(&|r| r.ticks_per_s),
         tick_p50_ms: med(&|r| r.tick_ms.p50),
@@ -152,7 +203,9 @@ fn row(robots: u32, runs: &[Report], timelines: &[Vec<u8>]) -> ScaleRow {
         rss_mib_p50: med(&|r| r.robot_resources.rss_mib_p50),
         pss_mib_p50: med(&|r| r.robot_resources.pss_mib_p50),
         robot_cpu_us_per_tick: med(&|r| r.robot_cpu_us_per_tick),
-        orchestrator_cpu_us_per_tick: (!orchestrator.is_empty()).then(|| median(orchestrator)),
+        orchestrator_cpu_us_per_tick: some(&|r| r.cpu_us_per_tick.orchestrator),
+        analyzer_cpu_us_per_tick: some(&|r| r.cpu_us_per_tick.analyzer),
+        planner_cpu_us_per_tick: some(&|r| r.cpu_us_per_tick.planner),
         missed_ticks: runs.iter().map(|r| r.bus.missed_ticks).sum(),
         timelines_identical: timelines.windows(2).all(|w| w[0] == w[1]),
     }
@@ -172,13 +225,15 @@ fn median(mut values: Vec<f64>) -> f64 {
 /// The table as Markdown.
 pub fn table(bench: &ScaleBench) -> String {
     let mut out = String::from(
-        "| robots | ticks/s | tick p50 ms | tick p99 ms | p50 / first | startup s | RSS p50 MiB | PSS p50 MiB | robot CPU µs/tick | orchestrator CPU µs/tick | missed | same timelines |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| robots | per process | ticks/s | tick p50 ms | tick p99 ms | p50 / first | startup s | process RSS p50 MiB | PSS p50 MiB | robot CPU µs/tick | orchestrator CPU µs/tick | Analyzer CPU µs/tick | planner CPU µs/tick | missed | same timelines |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
+    let us = |v: Option<f64>| v.map_or_else(|| "–".to_string(), |us| format!("{us:.0}"));
     for (r, ratio) in bench.rows.iter().zip(&bench.tick_p50_ratio) {
         out.push_str(&format!(
-            "| {} | {:.1} | {:.3} | {:.3} | {:.1}× | {:.2} | {:.1} | {:.1} | {:.1} | {} | {} | {} |\n",
+            "| {} | {} | {:.1} | {:.3} | {:.3} | {:.1}× | {:.2} | {:.1} | {:.1} | {:.1} | {} | {} | {} | {} | {} |\n",
             r.robots,
+            r.robots_per_process,
             r.ticks_per_s,
             r.tick_p50_ms,
             r.tick_p99_ms,
@@ -187,8 +242,9 @@ pub fn table(bench: &ScaleBench) -> String {
             r.rss_mib_p50,
             r.pss_mib_p50,
             r.robot_cpu_us_per_tick,
-            r.orchestrator_cpu_us_per_tick
-                .map_or_else(|| "–".to_string(), |us| format!("{us:.0}")),
+            us(r.orchestrator_cpu_us_per_tick),
+            us(r.analyzer_cpu_us_per_tick),
+            us(r.planner_cpu_us_per_tick),
             r.missed_ticks,
             if r.runs < 2 {
                 "–"
@@ -209,6 +265,30 @@ pub fn table(bench: &ScaleBench) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sizes_read_as_robots_or_robots_per_process() {
+        let shape = |t: &str| t.parse::<SwarmShape>();
+        assert_eq!(
+            shape("1000"),
+            Ok(SwarmShape {
+                robots: 1000,
+                per_process: 1
+            })
+        );
+        assert_eq!(
+            shape("10000/100"),
+            Ok(SwarmShape {
+                robots: 10000,
+                per_process: 100
+            })
+        );
+        assert_eq!(shape("10000/100").unwrap().to_string(), "10000/100");
+        assert_eq!(shape("100").unwrap().to_string(), "100");
+        for bad in ["", "0", "10/0", "x", "10/", "/4", "-3", "1/2/3"] {
+            assert!(shape(bad).is_err(), "{bad:?} was taken");
+        }
+    }
 
     #[test]
     fn the_median_takes_the_middle() {
