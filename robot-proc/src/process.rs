@@ -15,6 +15,7 @@ use crate::controller::{
     Status,
 };
 use crate::resources::ResourceProbe;
+use cbba::robot::Peer;
 
 /// Which policy the robot follows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -151,38 +152,33 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
     let map_in = bus.subscriber::<MapTopic>()?;
     let frames = bus.slice_subscriber::<FrameTopic>()?;
     let assignments = bus.slice_subscriber::<AssignmentTopic>()?;
-    let mut hosted: Vec<Robot> = args
+    let mut robots: Vec<Robot> = args
         .ids()
         .zip(&args.kind)
         .map(|(id, &kind)| Robot::new(args, id, kind))
         .collect();
-    let mut out = bus.publisher_for::<ReportTopic>(args.id, hosted.len() as u32)?;
-    let consensus_err = |source| RobotError::Consensus {
-        robot: args.id,
-        source,
-    };
+    let mut out = bus.publisher_for::<ReportTopic>(args.id, robots.len() as u32)?;
     let mut consensus = match args.policy {
         Policy::Cbba => Some(
-            Consensus::open(&bus, args.id, args.kind[0], &args.consensus).map_err(consensus_err)?,
+            Consensus::open(&bus, args.id, args.kind[0], &args.consensus)
+                .map_err(consensus_err(args.id))?,
         ),
         _ => None,
     };
     let set = WaitSet::new()?;
     let waiter = set.attach(&[&frames, &map_in])?;
-    for robot in &hosted {
-        out.send_as(
-            robot.id,
-            RobotReport {
-                kind: ReportKind::HELLO,
-                ..Default::default()
-            },
-        )?;
+    for robot in &robots {
+        let hello = RobotReport {
+            kind: ReportKind::HELLO,
+            ..Default::default()
+        };
+        out.send_as(robot.id, hello)?;
     }
 
     let mut ending = Ending::Stopped;
     let silence = Duration::from_secs_f64(args.orphan_check_s.max(0.05));
     // Frame entries of this tick, one per hosted robot (reused: no allocation per tick).
-    let mut senses: Vec<Option<RobotSense>> = vec![None; hosted.len()];
+    let mut senses: Vec<Option<RobotSense>> = vec![None; robots.len()];
     loop {
         match waiter.wait(silence)? {
             Wake::Terminate => {
@@ -200,125 +196,32 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             Wake::Ready { .. } => {}
         }
         // The map comes once; a copy sent again for a restarted process is not read.
-        if hosted[0].controller.is_none()
+        if robots[0].controller.is_none()
             && let Some(map) = map_in.latest()?
         {
-            for robot in &mut hosted {
-                // Built before the first frame, so the clock never waits for a grid.
-                let kind = map
-                    .kinds()
-                    .get(robot.kind as usize)
-                    .copied()
-                    .unwrap_or_default();
-                let controller = robot.build(&map, kind)?;
-                if let Some(c) = consensus.as_mut() {
-                    c.start(&map, controller.navigator().grid().clone())
-                        .map_err(consensus_err)?;
-                }
-                robot.controller = Some(controller);
-                robot.map = Some(map);
-                let ready = robot.report(ReportKind::READY, 0, &idle());
-                out.send_as(robot.id, ready)?;
-            }
+            take_map(&map, &mut robots, &mut consensus, &mut out)?;
         }
-        // An assignment built at tick t applies from frame t + 1 on: the orchestrator waits for
-        // it before that frame. A robot scheduled late for frame t may already hold it; it
-        // waits here so that every robot acts on the same epoch at every tick. The robots of
-        // one process take the same assignments, so the first one's state speaks for all.
-        assignments.drain(|view| {
-            let h = view.header();
-            let first = &hosted[0];
-            if h.epoch <= first.epoch || first.pending.is_some_and(|p| p.epoch >= h.epoch) {
-                assignments.reject(Rejection::Stale {
-                    field: "assignment.epoch",
-                });
-                return;
-            }
-            // Far ahead of the clock: taken, it would hide every real assignment after it.
-            if let Err(why) = bus::check_not_ahead("assignment.epoch", h.epoch, first.last_tick)
-                .and_then(|()| bus::check_not_ahead("assignment.tick", h.tick, first.last_tick))
-            {
-                assignments.reject(why);
-                return;
-            }
-            let mut orders = Vec::with_capacity(hosted.len());
-            for robot in &hosted {
-                let Ok(mine) = view.entry(robot.id as usize) else {
-                    return;
-                };
-                let goal = h.goals().get(mine.goal as usize).copied();
-                if mine.goal != NONE && goal.is_none() {
-                    assignments.reject(Rejection::OutOfRange {
-                        field: "order.goal",
-                    });
-                    return;
-                }
-                orders.push(goal);
-            }
-            for (robot, goal) in hosted.iter_mut().zip(orders) {
-                robot.pending = Some(Pending {
-                    epoch: h.epoch,
-                    tick: h.tick,
-                    goal,
-                });
-            }
-        })?;
-        let mut newest_tick: Option<u64> = None;
-        let mut others = Vec::new();
-        let mut stop = false;
-        frames.drain(|view| {
-            if view.header().flags.contains(FrameFlags::STOP) {
-                stop = true;
-                return;
-            }
-            let entries: Option<Vec<RobotSense>> = hosted
-                .iter()
-                .map(|robot| view.entry(robot.id as usize).ok())
-                .collect();
-            if let Some(entries) = entries {
-                for (slot, entry) in senses.iter_mut().zip(entries) {
-                    *slot = Some(entry);
-                }
-                newest_tick = Some(view.header().tick);
-                if consensus.is_some() {
-                    others = peers(view);
-                }
-            }
-        })?;
-        if stop {
-            break;
-        }
-        let Some(tick) = newest_tick else {
-            continue;
+        take_assignments(&assignments, &mut robots)?;
+        let (tick, others) = match read_frame(&frames, &robots, &mut senses, consensus.is_some())? {
+            Frame::Stop => break,
+            Frame::None => continue,
+            Frame::Tick { tick, others } => (tick, others),
         };
-        let (rejected, dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
-        for (i, (robot, sense)) in hosted.iter_mut().zip(senses.iter_mut()).enumerate() {
+        let counts = port_counts(&frames, &map_in, &assignments, &consensus);
+        for (i, (robot, sense)) in robots.iter_mut().zip(senses.iter_mut()).enumerate() {
             let Some(sense) = sense.take() else {
                 continue;
             };
-            if let Some(c) = consensus.as_mut() {
-                robot.cbba_target = c.round(tick, &sense, &others).map_err(consensus_err)?;
-            }
-            let mut report = robot.decide(tick, &sense)?;
-            // The process's ports are counted once, on its first robot (which alone reads
-            // the process's CPU time and memory, too).
-            if i == 0 {
-                report.rejected += rejected;
-                report.dropped = dropped;
-            }
-            // Bids before the report: the orchestrator's next frame then finds every
-            // robot's bids of this round queued at every neighbour.
-            if let Some(c) = consensus.as_mut() {
-                c.send(tick).map_err(consensus_err)?;
-            }
+            let report = robot.answer(tick, &sense, &others, consensus.as_mut(), counts, i == 0)?;
             out.send_as(robot.id, report)?;
         }
     }
     let (rejected, dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
-    for (i, robot) in hosted.iter_mut().enumerate() {
+    for (i, robot) in robots.iter_mut().enumerate() {
         let last_tick = robot.last_tick;
         let mut bye = robot.report(ReportKind::BYE, last_tick, &idle());
         bye.rejected = robot.bad_input;
+        // The process's ports are counted once, on its first robot.
         if i == 0 {
             bye.rejected += rejected;
             bye.dropped = dropped;
@@ -326,6 +229,131 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
         out.send_as(robot.id, bye)?;
     }
     Ok(ending)
+}
+
+fn consensus_err(robot: u32) -> impl Fn(ConsensusError) -> RobotError {
+    move |source| RobotError::Consensus { robot, source }
+}
+
+/// Builds every hosted robot's controller from the map (before the first frame, so the clock
+/// never waits for a grid) and tells the orchestrator each is ready.
+fn take_map(
+    map: &WorldMap,
+    robots: &mut [Robot],
+    consensus: &mut Option<Consensus>,
+    out: &mut bus::Publisher<ReportTopic>,
+) -> Result<(), RobotError> {
+    for robot in robots {
+        let kind = map
+            .kinds()
+            .get(robot.kind as usize)
+            .copied()
+            .unwrap_or_default();
+        let controller = robot.build(map, kind)?;
+        if let Some(c) = consensus.as_mut() {
+            c.start(map, controller.navigator().grid().clone())
+                .map_err(consensus_err(robot.id))?;
+        }
+        robot.controller = Some(controller);
+        robot.map = Some(*map);
+        let ready = robot.report(ReportKind::READY, 0, &idle());
+        out.send_as(robot.id, ready)?;
+    }
+    Ok(())
+}
+
+/// Takes the queued assignments as pending orders. An assignment built at tick t applies from
+/// frame t + 1 on: the orchestrator waits for it before that frame. A robot scheduled late for
+/// frame t may already hold it; it waits here so that every robot acts on the same epoch at
+/// every tick. The robots of one process take the same assignments, so the first one's state
+/// speaks for all.
+fn take_assignments(
+    assignments: &bus::SliceSubscriber<AssignmentTopic>,
+    robots: &mut [Robot],
+) -> Result<(), BusError> {
+    assignments.drain(|view| {
+        let h = view.header();
+        let first = &robots[0];
+        if h.epoch <= first.epoch || first.pending.is_some_and(|p| p.epoch >= h.epoch) {
+            assignments.reject(Rejection::Stale {
+                field: "assignment.epoch",
+            });
+            return;
+        }
+        // Far ahead of the clock: taken, it would hide every real assignment after it.
+        if let Err(why) = bus::check_not_ahead("assignment.epoch", h.epoch, first.last_tick)
+            .and_then(|()| bus::check_not_ahead("assignment.tick", h.tick, first.last_tick))
+        {
+            assignments.reject(why);
+            return;
+        }
+        // Every hosted robot's order is checked before any is taken: nothing half-applied.
+        let mut orders = Vec::with_capacity(robots.len());
+        for robot in robots.iter() {
+            let Ok(mine) = view.entry(robot.id as usize) else {
+                return;
+            };
+            let goal = h.goals().get(mine.goal as usize).copied();
+            if mine.goal != NONE && goal.is_none() {
+                assignments.reject(Rejection::OutOfRange {
+                    field: "order.goal",
+                });
+                return;
+            }
+            orders.push(goal);
+        }
+        for (robot, goal) in robots.iter_mut().zip(orders) {
+            robot.pending = Some(Pending {
+                epoch: h.epoch,
+                tick: h.tick,
+                goal,
+            });
+        }
+    })?;
+    Ok(())
+}
+
+/// What the queued frames hold for this process.
+enum Frame {
+    /// The stop frame.
+    Stop,
+    /// No usable frame.
+    None,
+    /// The newest frame's tick (each hosted robot's entry is in `senses`), and under CBBA the
+    /// other robots' positions.
+    Tick { tick: u64, others: Vec<Peer> },
+}
+
+/// Reads the newest frame: every hosted robot's entry, or none of them.
+fn read_frame(
+    frames: &bus::SliceSubscriber<FrameTopic>,
+    robots: &[Robot],
+    senses: &mut [Option<RobotSense>],
+    with_peers: bool,
+) -> Result<Frame, BusError> {
+    let mut frame = Frame::None;
+    frames.drain(|view| {
+        if view.header().flags.contains(FrameFlags::STOP) {
+            frame = Frame::Stop;
+            return;
+        }
+        let entries: Option<Vec<RobotSense>> = robots
+            .iter()
+            .map(|robot| view.entry(robot.id as usize).ok())
+            .collect();
+        if let Some(entries) = entries
+            && !matches!(frame, Frame::Stop)
+        {
+            for (slot, entry) in senses.iter_mut().zip(entries) {
+                *slot = Some(entry);
+            }
+            frame = Frame::Tick {
+                tick: view.header().tick,
+                others: if with_peers { peers(view) } else { Vec::new() },
+            };
+        }
+    })?;
+    Ok(frame)
 }
 
 /// Samples the process's subscribers rejected and saw dropped so far.
@@ -560,6 +588,41 @@ impl Robot {
         {
             *slot = *fire;
             report.n_detections += 1;
+        }
+        Ok(report)
+    }
+
+    /// This robot's answer to frame `tick`: its CBBA round (with `consensus`), its decision
+    /// and its report; `first` carries the process's port `counts` (rejected, dropped).
+    fn answer(
+        &mut self,
+        tick: u64,
+        sense: &RobotSense,
+        others: &[Peer],
+        consensus: Option<&mut Consensus>,
+        counts: (u64, u64),
+        first: bool,
+    ) -> Result<RobotReport, RobotError> {
+        let consensus = match consensus {
+            Some(c) => {
+                self.cbba_target = c
+                    .round(tick, sense, others)
+                    .map_err(consensus_err(self.id))?;
+                Some(c)
+            }
+            None => None,
+        };
+        let mut report = self.decide(tick, sense)?;
+        // The process's ports are counted once, on its first robot (which alone reads the
+        // process's CPU time and memory, too).
+        if first {
+            report.rejected += counts.0;
+            report.dropped = counts.1;
+        }
+        // Bids before the report: the orchestrator's next frame then finds every robot's bids
+        // of this round queued at every neighbour.
+        if let Some(c) = consensus {
+            c.send(tick).map_err(consensus_err(self.id))?;
         }
         Ok(report)
     }
