@@ -86,6 +86,7 @@ row 'scenario: empty file' run --scenario "$work/empty.toml"
 row 'scenario: not UTF-8' run --scenario "$work/binary.toml"
 row 'scenario: missing file' run --scenario "$work/missing.toml"
 row '`--robots 2049`' run --scenario "$small" --robots 2049
+row '`--robots 16385`' run --scenario "$small" --robots 16385
 a1000=$(edit 's/^width = 50.0/width = 1000.0/; s/^height = 40.0/height = 1000.0/')
 row '`--robots 2000` on a 1000 m × 1000 m arena' run --scenario "$a1000" --robots 2000
 row '`--ticks 4294967295`' run --scenario "$small" --ticks 4294967295

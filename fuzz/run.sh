@@ -14,7 +14,7 @@ cd "$(dirname "$0")"
 seconds=${1:?usage: fuzz/run.sh SECONDS [TARGET...]}
 shift
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(scenario instance_json instance_wta bus_messages)
+[ ${#targets[@]} -gt 0 ] || targets=(scenario instance_json instance_wta bus_messages link_messages)
 
 triple=$(rustc -vV | sed -n 's/^host: //p')
 # Instrument only the code of the target (not build scripts or proc macros: hence --target).

@@ -19,7 +19,7 @@ use bus::ServiceHandles;
 use bus::clock::monotonic_ns;
 use bus::topics::{AssignmentTopic, FrameTopic, MapTopic, ReportTopic};
 use bus::{
-    Bus, BusConfig, FrameFlags, FrameHeader, MAX_ROBOT_TYPES, MAX_ROBOTS, RobotSense,
+    Bus, BusConfig, FrameFlags, FrameHeader, MAX_ROBOT_PROCESSES, MAX_ROBOT_TYPES, RobotSense,
     SENDER_ORCHESTRATOR, SENDER_PLANNER, Validate, WaitSet, Wake, WorldMap,
 };
 use zenoh::Wait;
@@ -179,13 +179,17 @@ impl HostLink {
     }
 }
 
-fn check_request(request: &JoinRequest, name: &HostName) -> Result<(), String> {
+/// Whether a join request, read off the link, is one this host `name` can serve: its name,
+/// a swarm a bus of one process per robot holds (the agent starts one per seat), seats that
+/// are distinct robots of that swarm with known types.
+pub fn check_request(request: &JoinRequest, name: &HostName) -> Result<(), String> {
     if request.host != name.as_str() {
         return Err(format!("this is host `{name}`, not `{}`", request.host));
     }
-    if request.robots_total == 0 || request.robots_total as usize > MAX_ROBOTS {
+    if request.robots_total == 0 || request.robots_total as usize > MAX_ROBOT_PROCESSES {
         return Err(format!(
-            "a swarm of {} robots: the bus holds 1 to {MAX_ROBOTS}",
+            "a swarm of {} robots: a host runs a process per robot, and the bus holds 1 to \
+             {MAX_ROBOT_PROCESSES}",
             request.robots_total
         ));
     }

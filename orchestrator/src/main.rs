@@ -926,11 +926,11 @@ fn check_bench_bus(args: &orchestrator::bench::bus::BenchArgs) -> anyhow::Result
     if let Some(p) = args
         .peers
         .iter()
-        .find(|&&p| p == 0 || p as usize > bus::MAX_ROBOTS)
+        .find(|&&p| p == 0 || p as usize > bus::MAX_ROBOT_PROCESSES)
     {
         return Err(bad(format!(
             "--peers {p}: must be in 1..={} (the bus's process limit)",
-            bus::MAX_ROBOTS
+            bus::MAX_ROBOT_PROCESSES
         )));
     }
     let max_bytes = bus::bench::probe::MAX_PROBE_BYTES;
