@@ -138,9 +138,22 @@ impl Ports {
         })
     }
 
-    /// Takes every queued sample into `out`: assignments before truths and frames (a tick's
-    /// scene needs the assignment in force), reports after them.
+    /// Takes every queued sample into `out`, in the order they were sent (`CLOCK_MONOTONIC`
+    /// send stamps, one clock for every process of the host): a sample of no tick is logged at
+    /// the newest frame before it, which must not depend on which topic was drained first. (A
+    /// bye sent after the stop frame and drained with it was logged a tick early when presence
+    /// came first: `replay --check` then differed.) The protocol sends a tick's assignment
+    /// before its truth and frame, and reports after the frame, so send order is also the order
+    /// a tick's scene needs.
     fn take(&self, out: &mut Vec<Sample>) -> Result<(), BusError> {
+        let start = out.len();
+        self.drain_all(out)?;
+        // Stable: samples of one sender keep their order should two stamps be equal.
+        out[start..].sort_by_key(|s| s.meta().sent_ns);
+        Ok(())
+    }
+
+    fn drain_all(&self, out: &mut Vec<Sample>) -> Result<(), BusError> {
         self.map.drain(|m| out.push(Sample::Map(Box::new(m))))?;
         self.presence.drain(|p| out.push(Sample::Presence(p)))?;
         slice(&self.assignments, out, |h, e| {
