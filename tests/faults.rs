@@ -13,7 +13,20 @@ use orchestrator::report::Report;
 
 const LIMIT: Duration = Duration::from_secs(240);
 
+/// A fault run with a short tick bound, so that a stopped process is noticed within it.
 fn run_with(faults: &[&str]) -> (common::Run, Report) {
+    run_bounded(faults, "400")
+}
+
+/// A fault run that is compared with the clean run tick for tick: a bound a loaded machine
+/// cannot reach (an answer not waited for would change the run), and no tick missed.
+fn run_to_compare(faults: &[&str]) -> (common::Run, Report) {
+    let (run, report) = run_bounded(faults, "60000");
+    assert_eq!(report.bus.missed_ticks, 0, "{:#?}", report.bus);
+    (run, report)
+}
+
+fn run_bounded(faults: &[&str], tick_timeout_ms: &str) -> (common::Run, Report) {
     let small = scenario("small.toml");
     let mut args = vec![
         "run",
@@ -26,7 +39,7 @@ fn run_with(faults: &[&str]) -> (common::Run, Report) {
         "--seed",
         "7",
         "--tick-timeout-ms",
-        "400",
+        tick_timeout_ms,
         "--quiet",
     ];
     args.extend_from_slice(faults);
@@ -207,8 +220,8 @@ fn bad_fault_arguments_are_refused_before_anything_starts() {
 
 #[test]
 fn malformed_samples_are_rejected_counted_and_change_nothing() {
-    let (clean_run, clean) = run_with(&[]);
-    let (run, report) = run_with(&[
+    let (clean_run, clean) = run_to_compare(&[]);
+    let (run, report) = run_to_compare(&[
         "--corrupt",
         "problem@50",
         "--corrupt",
@@ -241,8 +254,8 @@ fn malformed_samples_are_rejected_counted_and_change_nothing() {
 /// assignments, the planner the problem, and the run is the clean run.
 #[test]
 fn implausible_assignments_are_rejected_by_every_receiver() {
-    let (clean_run, clean) = run_with(&[]);
-    let (run, report) = run_with(&[
+    let (clean_run, clean) = run_to_compare(&[]);
+    let (run, report) = run_to_compare(&[
         "--corrupt",
         "future-assignment@90",
         "--corrupt",

@@ -23,6 +23,9 @@ fn small_run(seed: &str) -> common::Run {
             "120",
             "--seed",
             seed,
+            // A loaded machine must not make a process miss a tick: that would change the run.
+            "--tick-timeout-ms",
+            "60000",
             "--quiet",
         ],
         LIMIT,
