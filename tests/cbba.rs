@@ -27,11 +27,9 @@ fn cbba_run(seed: &str, extra: &[&str]) -> (common::Run, Report) {
         "150",
         "--seed",
         seed,
-        // A loaded machine must not make a robot miss a tick: that would change the run.
-        "--tick-timeout-ms",
-        "60000",
         "--quiet",
     ];
+    args.extend(common::UNREACHED_BOUND);
     args.extend_from_slice(extra);
     let run = orchestrator(&args, LIMIT);
     assert!(

@@ -19,9 +19,9 @@ fn run_with(faults: &[&str]) -> (common::Run, Report) {
 }
 
 /// A fault run that is compared with the clean run tick for tick: a bound a loaded machine
-/// cannot reach (an answer not waited for would change the run), and no tick missed.
+/// cannot reach, and no tick missed.
 fn run_to_compare(faults: &[&str]) -> (common::Run, Report) {
-    let (run, report) = run_bounded(faults, "60000");
+    let (run, report) = run_bounded(faults, common::UNREACHED_BOUND[1]);
     assert_eq!(report.bus.missed_ticks, 0, "{:#?}", report.bus);
     (run, report)
 }

@@ -28,10 +28,9 @@ fn small_run(extra: &[&str]) -> common::Run {
         "7",
         "--quiet",
     ];
-    // Unless a test asks for a bound of its own: one a loaded machine cannot reach, since a
-    // process not waited for would change the run.
-    if !extra.contains(&"--tick-timeout-ms") {
-        args.extend(["--tick-timeout-ms", "60000"]);
+    // Unless a test asks for a bound of its own.
+    if !extra.contains(&common::UNREACHED_BOUND[0]) {
+        args.extend(common::UNREACHED_BOUND);
     }
     args.extend_from_slice(extra);
     let run = orchestrator(&args, LIMIT);

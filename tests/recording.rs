@@ -43,11 +43,9 @@ fn small_run_of(ticks: u64, seed: &str, extra: &[&str]) -> common::Run {
         &ticks,
         "--seed",
         seed,
-        // A loaded machine must not make a process miss a tick: that would change the run.
-        "--tick-timeout-ms",
-        "60000",
         "--quiet",
     ];
+    args.extend(common::UNREACHED_BOUND);
     args.extend_from_slice(extra);
     let run = orchestrator(&args, LIMIT);
     assert!(

@@ -23,9 +23,8 @@ fn small_run(seed: &str) -> common::Run {
             "120",
             "--seed",
             seed,
-            // A loaded machine must not make a process miss a tick: that would change the run.
-            "--tick-timeout-ms",
-            "60000",
+            common::UNREACHED_BOUND[0],
+            common::UNREACHED_BOUND[1],
             "--quiet",
         ],
         LIMIT,

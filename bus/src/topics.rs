@@ -64,17 +64,6 @@ pub struct SwarmSize {
     pub per_process: usize,
 }
 
-impl SwarmSize {
-    /// One process per robot, the paper's default.
-    pub fn one_per_process(robots: usize) -> Self {
-        Self {
-            robots,
-            processes: robots,
-            per_process: 1,
-        }
-    }
-}
-
 /// Queue and port limits of one topic, for a swarm of a given size.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TopicLimits {

@@ -255,7 +255,6 @@ fn take_map(
                 .map_err(consensus_err(robot.id))?;
         }
         robot.controller = Some(controller);
-        robot.map = Some(*map);
         let ready = robot.report(ReportKind::READY, 0, &idle());
         out.send_as(robot.id, ready)?;
     }
@@ -383,7 +382,6 @@ struct Robot {
     id: u32,
     kind: u32,
     policy: Policy,
-    map: Option<WorldMap>,
     controller: Option<Controller>,
     capacity: f64,
     probe: Option<ResourceProbe>,
@@ -420,7 +418,6 @@ impl Robot {
             id,
             kind,
             policy: args.policy,
-            map: None,
             controller: None,
             capacity: 1.0,
             // The process's figures, read by its first robot only.

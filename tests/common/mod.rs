@@ -13,6 +13,10 @@ use std::time::Duration;
 use bus::liveness::{RunGuard, RunScope};
 use orchestrator::report::Report;
 
+/// A tick bound no loaded machine reaches, for runs compared tick for tick: a process the
+/// lockstep stopped waiting for would change the run.
+pub const UNREACHED_BOUND: [&str; 2] = ["--tick-timeout-ms", "60000"];
+
 /// The orchestrator binary cargo built for these tests.
 pub const ORCHESTRATOR: &str = env!("CARGO_BIN_EXE_orchestrator");
 
