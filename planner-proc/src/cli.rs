@@ -2,7 +2,7 @@
 //! the bus is [`crate::process`], started by the orchestrator as `orchestrator planner`.
 
 use crate::instance::{self, Format};
-use crate::solver::{self, Algorithm, Solution, SolveOptions};
+use crate::solver::{self, Algorithm, CopySearch, Solution, SolveOptions};
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::io::Write;
@@ -84,6 +84,27 @@ pub enum FormatArg {
     Wta,
 }
 
+/// What `solve` does with weapon–target problems with copies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CopySearchArg {
+    /// FIPS on the robots only.
+    Off,
+    /// The copy search only.
+    Alone,
+    /// The copy search and FIPS one after the other.
+    Hybrid,
+}
+
+impl From<CopySearchArg> for CopySearch {
+    fn from(a: CopySearchArg) -> Self {
+        match a {
+            CopySearchArg::Off => CopySearch::Off,
+            CopySearchArg::Alone => CopySearch::Alone,
+            CopySearchArg::Hybrid => CopySearch::Hybrid,
+        }
+    }
+}
+
 /// Arguments of `solve`.
 #[derive(Debug, clap::Args)]
 pub struct SolveArgs {
@@ -109,9 +130,10 @@ pub struct SolveArgs {
     #[arg(long)]
     pub cpu_time: bool,
     /// Weapon–target problems with copies (robots of identical rows, the WTA files with
-    /// μ > 1): use the copy search instead of FIPS on the robots.
-    #[arg(long)]
-    pub copies: bool,
+    /// μ > 1): `hybrid` runs the copy search and FIPS on the robots one after the other,
+    /// `alone` the copy search only, `off` FIPS on the robots only. Other problems ignore it.
+    #[arg(long, value_enum, default_value_t = CopySearchArg::Hybrid)]
+    pub copy_search: CopySearchArg,
     /// Print one JSON object instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -135,6 +157,10 @@ pub struct BenchArgs {
     /// Run only the families whose name contains this (e.g. `wta`, `small`, `memory`).
     #[arg(long)]
     pub only: Option<String>,
+    /// Seeds (1..=N) of each run of the `wta-copies` family, whose answers move with the
+    /// seed by several tenths of a percent.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=16))]
+    pub seeds: u64,
 }
 
 /// Parses the process arguments and runs; errors go to stderr with a non-zero exit.
@@ -166,6 +192,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 json: args.json,
                 wta_dir: args.wta_dir,
                 only: args.only,
+                seeds: args.seeds,
             })
         }
         Command::GenerateWta(args) => generate_wta_cmd(&args),
@@ -215,7 +242,7 @@ fn solve_cmd(args: &SolveArgs) -> anyhow::Result<()> {
         time_limit: Some(Duration::from_millis(args.time_limit_ms)),
         max_iterations: args.max_iterations,
         cpu_time: args.cpu_time,
-        copies: args.copies,
+        copies: args.copy_search.into(),
         ..SolveOptions::default()
     };
     let solution = solver::solve(&problem, &opts)

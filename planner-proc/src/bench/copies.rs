@@ -1,15 +1,17 @@
 //! The weapon–target family with several uses per weapon (`bench --only wta-copies`): the public
 //! files with μ = 2 and 3 against their best known surviving value, and seeded instances of
-//! the same distribution at 150×300, 200×400 and 250×500 against the best of all runs here and
-//! a longer run (their best known values are unknown: they are not the authors' instances).
-//! Time limits are this thread's CPU time (the machine is shared), the copy search and FIPS on
-//! the robots side by side; times to within 1 %, 0.5 % and 0.1 % come from the traces.
+//! the same distribution at 150×300, 200×400 and 250×500 against the lowest value seen: these
+//! runs, a longer run and earlier runs (their best known values are unknown: they are not the
+//! authors' instances).
+//! Time limits are this thread's CPU time (the machine is shared); the hybrid (the default of
+//! `solve`), the copy search alone and FIPS on the robots side by side, each with seeds
+//! 1..=`--seeds`; times to within 1 %, 0.5 % and 0.1 % come from the traces.
 
 use super::{BenchConfig, ms};
 use crate::generate::WtaInstance;
 use crate::instance::{self, Format};
 use crate::model::Problem;
-use crate::solver::{self, Solution, SolveOptions};
+use crate::solver::{self, CopySearch, Solution, SolveOptions};
 use anyhow::Context;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -30,14 +32,28 @@ pub const PUBLIC_ONLY: &str = "wta-copies-public";
 /// Generated sizes (weapons, targets); the seed is the number of weapons.
 const GENERATED: [(usize, usize); 3] = [(150, 300), (200, 400), (250, 500)];
 
+/// Lowest surviving value seen for each generated instance `(weapons, targets, uses)` in this
+/// project's runs (2026-12-16, every solver and setting tried, up to 30 s; not proved optimal).
+/// A bench's own runs alone made a weak reference: they often all missed the same basins.
+const GENERATED_BEST_SEEN: [((usize, usize, usize), f64); 6] = [
+    ((150, 300, 2), 107.0429),
+    ((150, 300, 3), 11.4966),
+    ((200, 400, 2), 109.1354),
+    ((200, 400, 3), 12.9189),
+    ((250, 500, 2), 124.6884),
+    ((250, 500, 3), 12.9401),
+];
+
 /// Gaps (relative, on S) whose first time is reported.
 const TOLERANCES: [f64; 3] = [0.01, 0.005, 0.001];
 
 /// One run on one instance.
 #[derive(Debug, Clone, Serialize)]
 pub struct CopiesRun {
-    /// `copies` (the copy search) or `fips-robots` (FIPS on the robots, copies off).
+    /// `hybrid`, `copies` (the copy search alone) or `fips-robots` (FIPS on the robots).
     pub solver: String,
+    /// RNG seed.
+    pub seed: u64,
     /// CPU-time limit, ms.
     pub limit_ms: f64,
     /// Surviving value `S`.
@@ -81,6 +97,8 @@ struct Case {
     weapons: usize,
     uses: usize,
     best_known: Option<f64>,
+    /// Lowest `S` seen before (generated instances).
+    best_seen: Option<f64>,
 }
 
 fn cases(cfg: &BenchConfig) -> anyhow::Result<Vec<Case>> {
@@ -102,6 +120,7 @@ fn cases(cfg: &BenchConfig) -> anyhow::Result<Vec<Case>> {
             problem,
             uses,
             best_known: Some(best),
+            best_seen: None,
         });
     }
     if !cfg.quick && !public_only(cfg) {
@@ -115,6 +134,10 @@ fn cases(cfg: &BenchConfig) -> anyhow::Result<Vec<Case>> {
                     weapons,
                     uses,
                     best_known: None,
+                    best_seen: GENERATED_BEST_SEEN
+                        .iter()
+                        .find(|(k, _)| *k == (weapons, targets, uses))
+                        .map(|(_, v)| *v),
                 });
             }
         }
@@ -126,7 +149,14 @@ fn public_only(cfg: &BenchConfig) -> bool {
     cfg.only.as_deref() == Some(PUBLIC_ONLY)
 }
 
-fn options(limit: Duration, seed: u64, copies: bool) -> SolveOptions {
+/// The solvers compared: label and mode.
+const SOLVERS: [(&str, CopySearch); 3] = [
+    ("hybrid", CopySearch::Hybrid),
+    ("copies", CopySearch::Alone),
+    ("fips-robots", CopySearch::Off),
+];
+
+fn options(limit: Duration, seed: u64, copies: CopySearch) -> SolveOptions {
     SolveOptions {
         seed,
         time_limit: Some(limit),
@@ -154,45 +184,47 @@ pub fn run(cfg: &BenchConfig, out: &mut String) -> anyhow::Result<Vec<CopiesInst
     for case in cases(cfg)? {
         let pb = &case.problem;
         let total = pb.total_weight();
-        let mut runs: Vec<(String, Duration, Solution, f64)> = Vec::new();
-        let mut plan = vec![("copies", long, true), ("fips-robots", long, false)];
+        let mut runs: Vec<(String, u64, Duration, Solution, f64)> = Vec::new();
+        let mut limits = vec![long];
         if case.uses == 2 {
-            plan.push(("copies", short, true));
-            plan.push(("fips-robots", short, false));
+            limits.push(short);
         }
-        if public_only(cfg) {
-            plan.retain(|p| p.2);
-        }
-        for (label, limit, copies) in plan {
-            let (s, cpu) = solve(pb, &options(limit, 1, copies))?;
-            runs.push((label.to_string(), limit, s, cpu));
+        for seed in 1..=cfg.seeds {
+            for &limit in &limits {
+                for (label, mode) in SOLVERS {
+                    let (s, cpu) = solve(pb, &options(limit, seed, mode))?;
+                    runs.push((label.to_string(), seed, limit, s, cpu));
+                }
+            }
         }
         let mut best_found = runs
             .iter()
-            .map(|r| total - r.2.objective)
+            .map(|r| total - r.3.objective)
             .fold(f64::INFINITY, f64::min);
         let mut lower = runs
             .iter()
-            .map(|r| total - r.2.upper_bound)
+            .map(|r| total - r.3.upper_bound)
             .fold(0.0, f64::max);
         if case.best_known.is_none() {
-            let (s, _) = solve(pb, &options(reference_run, 1001, true))?;
+            let (s, _) = solve(pb, &options(reference_run, 1001, CopySearch::Hybrid))?;
             best_found = best_found.min(total - s.objective);
             lower = lower.max(total - s.upper_bound);
         }
         let (reference, reference_kind) = match case.best_known {
             Some(b) => (b, "best known (CPLEX, Andersen et al. 2022)".to_string()),
             None => (
-                best_found,
+                best_found.min(case.best_seen.unwrap_or(f64::INFINITY)),
                 format!(
-                    "best of these runs and a {} s CPU run (seed 1001)",
+                    "lowest of these runs, a {} s CPU run (seed 1001) and the lowest seen before",
                     reference_run.as_secs()
                 ),
             ),
         };
         let runs = runs
             .into_iter()
-            .map(|(solver, limit, s, cpu)| summarise(solver, limit, &s, cpu, total, reference))
+            .map(|(solver, seed, limit, s, cpu)| {
+                summarise(solver, seed, limit, &s, cpu, total, reference)
+            })
             .collect();
         results.push(CopiesInstance {
             name: case.name,
@@ -214,7 +246,7 @@ pub fn run(cfg: &BenchConfig, out: &mut String) -> anyhow::Result<Vec<CopiesInst
 /// The targets on the public files, per solver: within 0.5 % of the best known at the
 /// 10 s limit, and μ = 2 within 0.1 % at 3 s.
 fn print_targets(results: &[CopiesInstance], out: &mut String) {
-    for solver in ["copies", "fips-robots"] {
+    for (solver, _) in SOLVERS {
         let public = || results.iter().filter(|r| !r.name.starts_with("gen"));
         let runs = |limit: f64| {
             public()
@@ -233,10 +265,34 @@ fn print_targets(results: &[CopiesInstance], out: &mut String) {
             if short { "MET" } else { "NOT MET" },
         );
     }
+    // Every instance, generated ones included: the mean and worst gap per solver and limit.
+    for (solver, _) in SOLVERS {
+        for (uses, limit) in [(2, 3000.0), (2, 10_000.0), (3, 10_000.0)] {
+            let gaps: Vec<f64> = results
+                .iter()
+                .filter(|r| r.uses == uses)
+                .flat_map(|r| r.runs.iter())
+                .filter(|x| x.solver == solver && (x.limit_ms - limit).abs() < 1.0)
+                .map(|x| x.gap_pct)
+                .collect();
+            if gaps.is_empty() {
+                continue;
+            }
+            let mean = gaps.iter().sum::<f64>() / gaps.len() as f64;
+            let worst = gaps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let _ = writeln!(
+                out,
+                "  {solver:<12} μ = {uses}, {:>4.1} s: gap mean {mean:.3} %, worst {worst:.3} % over {} runs",
+                limit / 1e3,
+                gaps.len()
+            );
+        }
+    }
 }
 
 fn summarise(
     solver: String,
+    seed: u64,
     limit: Duration,
     s: &Solution,
     cpu: f64,
@@ -252,6 +308,7 @@ fn summarise(
     };
     CopiesRun {
         solver,
+        seed,
         limit_ms: ms(limit),
         survival,
         gap_pct: 100.0 * (survival - reference) / reference,
@@ -268,7 +325,7 @@ fn print_table(results: &[CopiesInstance], out: &mut String) {
     );
     let _ = writeln!(
         out,
-        "  {:<26} {:>10} {:>10} {:>8} {:<12} {:>8} {:>10} {:>9} {:>9} {:>9} {:>9}",
+        "  {:<26} {:>10} {:>10} {:>8} {:<16} {:>8} {:>10} {:>9} {:>9} {:>9} {:>9}",
         "instance",
         "ref S",
         "LB S",
@@ -296,12 +353,12 @@ fn print_table(results: &[CopiesInstance], out: &mut String) {
             };
             let _ = writeln!(
                 out,
-                "  {:<26} {:>10} {:>10} {:>8} {:<12} {:>8.1} {:>10.4} {:>9.4} {:>9} {:>9} {:>9}",
+                "  {:<26} {:>10} {:>10} {:>8} {:<16} {:>8.1} {:>10.4} {:>9.4} {:>9} {:>9} {:>9}",
                 name,
                 refs,
                 lb,
                 lbgap,
-                run.solver,
+                format!("{} s{}", run.solver, run.seed),
                 run.limit_ms / 1e3,
                 run.survival,
                 run.gap_pct,

@@ -34,6 +34,8 @@ pub struct BenchConfig {
     pub wta_dir: PathBuf,
     /// Run only families whose name contains this.
     pub only: Option<String>,
+    /// Seeds (1..=seeds) of the `wta-copies` runs.
+    pub seeds: u64,
 }
 
 /// Best known surviving value of the WTA files (Andersen, Pavlikov & Toffolo 2022, as listed in

@@ -6,6 +6,7 @@ pub mod copies;
 pub mod exact;
 pub mod fips;
 pub mod greedy;
+mod hybrid;
 pub(crate) mod local;
 pub(crate) mod lsap;
 pub(crate) mod repair;
@@ -65,10 +66,10 @@ pub struct SolveOptions {
     /// `time_limit` and the trace's times count this thread's CPU time instead of wall time
     /// (for benchmarks on a shared machine, where wall time depends on the other load).
     pub cpu_time: bool,
-    /// Use the copy search ([`copies`]) where it applies: weapon–target problems with robots
-    /// of identical rows. Off (default): FIPS on the robots, which the benchmark shows as good
-    /// or better on most of those instances (see the README).
-    pub copies: bool,
+    /// What FIPS does on weapon–target problems whose robots come in copies (identical rows).
+    /// Off here (the in-loop planner's problems have budgets, where it never applies);
+    /// `planner-proc solve` defaults to [`CopySearch::Hybrid`].
+    pub copies: CopySearch,
 }
 
 impl Default for SolveOptions {
@@ -84,9 +85,22 @@ impl Default for SolveOptions {
             bound_iterations: 100,
             trace: false,
             cpu_time: false,
-            copies: false,
+            copies: CopySearch::Off,
         }
     }
+}
+
+/// How FIPS treats a weapon–target problem with copies (robots of identical rows, the WTA
+/// files with μ > 1 uses per weapon). Problems of any other form ignore it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum CopySearch {
+    /// FIPS on the robots; copies are not grouped.
+    #[default]
+    Off,
+    /// The copy search ([`copies`]) alone.
+    Alone,
+    /// The copy search and FIPS on the robots one after the other ([`hybrid`]).
+    Hybrid,
 }
 
 /// One improvement of the best objective during a run.
@@ -186,7 +200,7 @@ pub fn solve_warm(
         Clock::new(start, opts.time_limit)
     };
     let weapons = match opts.algorithm {
-        Algorithm::Fips if opts.copies => copies::weapons_if_applicable(problem),
+        Algorithm::Fips if opts.copies != CopySearch::Off => copies::weapons_if_applicable(problem),
         _ => None,
     };
     // With copies the convex relaxation of the copy search replaces the iterative bounds,
@@ -204,7 +218,10 @@ pub fn solve_warm(
         }
         Algorithm::Exact => exact::branch_and_bound(problem, &clock)?,
         Algorithm::Fips => match &weapons {
-            Some(weapons) => copies::run(problem, weapons, opts, warm, &clock, ub.value),
+            Some(weapons) => match opts.copies {
+                CopySearch::Hybrid => hybrid::run(problem, weapons, opts, warm, &clock, ub.value),
+                _ => copies::run(problem, weapons, opts, warm, &clock, ub.value),
+            },
             None => fips::run(problem, opts, warm, &clock, ub.value),
         },
     };

@@ -23,16 +23,58 @@ pub(crate) fn reassign(
     eps: f64,
 ) -> bool {
     let before = s.value;
+    reassign_below(s, targets, None, before, rng, dirty, eps)
+}
+
+/// A forced shift of one copy of `w` from `a` to `b` (usually a worsening one), then the
+/// assignment step on `targets` with `b` keeping the shifted copy and giving up another: the
+/// matching repairs around the shift, so one move makes a target gain a copy, another lose
+/// one and a chain of exchanges between them, which no shift, swap or plain matching does
+/// alone. Kept only if `S` ends below its value before the shift; returns whether it did.
+pub(crate) fn shift_and_reassign(
+    s: &mut Shots<'_>,
+    (w, a, b): (usize, usize, usize),
+    targets: &[usize],
+    rng: &mut ChaCha8Rng,
+    dirty: &mut [bool],
+    eps: f64,
+) -> bool {
+    let before = s.value;
+    s.remove(w, a);
+    s.add(w, b);
+    if reassign_below(s, targets, Some((w, b)), before, rng, dirty, eps) {
+        dirty[a] = true;
+        dirty[b] = true;
+        return true;
+    }
+    s.remove(w, b);
+    s.add(w, a);
+    false
+}
+
+/// [`reassign`] that leaves one copy `keep = (weapon, target)` where it is and keeps the
+/// result only below `before`.
+fn reassign_below(
+    s: &mut Shots<'_>,
+    targets: &[usize],
+    keep: Option<(usize, usize)>,
+    before: f64,
+    rng: &mut ChaCha8Rng,
+    dirty: &mut [bool],
+    eps: f64,
+) -> bool {
     let nw = s.weapons();
+    let liftable =
+        |s: &Shots<'_>, w: usize, t: usize| s.count(w, t) - u32::from(keep == Some((w, t)));
     let mut rows = free_rows(s);
     for &t in targets {
-        let on: u32 = (0..nw).map(|w| s.count(w, t)).sum();
+        let on: u32 = (0..nw).map(|w| liftable(s, w, t)).sum();
         if on == 0 {
             continue;
         }
         let mut pick = rng.random_range(0..on);
         for w in 0..nw {
-            let c = s.count(w, t);
+            let c = liftable(s, w, t);
             if pick < c {
                 s.remove(w, t);
                 rows.push((w, Some(t)));

@@ -41,6 +41,10 @@ const LOCAL_LIFTED: usize = 60;
 /// Most copies one assignment step lifts (the Hungarian method is cubic in them: 250 copies
 /// onto their best targets take about 20 ms).
 const MAX_LIFTED: usize = 250;
+/// Share of kicks that end with a forced shift repaired by a matching ([`assign::shift_and_reassign`]).
+const SHIFT_STEP_SHARE: f64 = 0.3;
+/// Cheapest shifts a forced one is drawn from.
+const SHIFT_CANDIDATES: usize = 50;
 /// Range of the share of occupied targets a large assignment step lifts a copy from.
 const LARGE_SHARE_MIN: f64 = 0.6;
 const LARGE_SHARE_MAX: f64 = 0.95;
@@ -177,6 +181,109 @@ impl Search<'_> {
         s.recompute();
     }
 
+    /// Iterated local search from `cur` for at most `kicks` kicks; `best` holds the best found
+    /// (it must start no worse than `cur`). `found` is called on each new best and returns
+    /// whether the search may stop (proved optimal). Returns the kicks made.
+    fn ils<'p>(
+        &mut self,
+        cur: &mut Shots<'p>,
+        best: &mut Shots<'p>,
+        kicks: u64,
+        stall: Option<u64>,
+        clock: &Clock,
+        found: &mut dyn FnMut(u64, &Shots<'_>) -> bool,
+    ) -> u64 {
+        let mut prev = cur.clone();
+        let (mut iteration, mut last_improvement) = (0u64, 0u64);
+        self.since_best = 0;
+        while iteration < kicks && !clock.expired() {
+            iteration += 1;
+            prev.copy_from(cur);
+            self.kick(cur);
+            if iteration.is_multiple_of(64) {
+                cur.recompute();
+            }
+            if cur.value < best.value - self.eps {
+                cur.recompute();
+                best.copy_from(cur);
+                self.since_best = 0;
+                last_improvement = iteration;
+                if found(iteration, best) {
+                    break;
+                }
+            } else {
+                self.since_best += 1;
+                // Accept non-worsening kicks, now and then one a little worse; return to the
+                // best after a while without progress.
+                let slack = if self.rng.random_bool(0.1) {
+                    1e-3 * best.value
+                } else {
+                    0.0
+                };
+                if self.since_best.is_multiple_of(RESTART_AFTER) {
+                    cur.copy_from(best);
+                } else if cur.value > prev.value + slack + self.eps {
+                    cur.copy_from(&prev);
+                }
+            }
+            if stall.is_some_and(|s| iteration - last_improvement >= s) {
+                break;
+            }
+        }
+        iteration
+    }
+
+    /// The `k` shifts of one copy that raise `S` least, cheapest first: `(rise, weapon, from,
+    /// to)`.
+    fn cheapest_shifts(s: &Shots<'_>, k: usize) -> Vec<(f64, usize, usize, usize)> {
+        let mut all = Vec::new();
+        for w in 0..s.weapons() {
+            for a in (0..s.m).filter(|&a| s.count(w, a) > 0) {
+                let loss = s.loss(w, a);
+                for b in (0..s.m).filter(|&b| b != a) {
+                    let g = s.gain(w, b);
+                    if g > 0.0 {
+                        all.push((loss - g, w, a, b));
+                    }
+                }
+            }
+        }
+        let k = k.min(all.len());
+        if k > 0 && k < all.len() {
+            all.select_nth_unstable_by(k - 1, |x, y| x.0.total_cmp(&y.0));
+        }
+        all.truncate(k);
+        all.sort_by(|x, y| x.0.total_cmp(&y.0));
+        all
+    }
+
+    /// One forced shift, drawn from the cheapest ones, repaired by a large assignment step.
+    fn shift_step(&mut self, s: &mut Shots<'_>) -> bool {
+        let shifts = Self::cheapest_shifts(s, SHIFT_CANDIDATES);
+        // The cheapest are the likeliest to be repaired into a gain: a pick biased to them.
+        let u: f64 = self.rng.random();
+        let Some(&(_, w, a, b)) = shifts.get((u * u * u * shifts.len() as f64) as usize) else {
+            return false;
+        };
+        let size = self.large_size(s);
+        let mut targets: Vec<usize> = (0..s.m).filter(|&t| t != b && s.surv[t] < 1.0).collect();
+        super::local::shuffle(&mut targets, &mut self.rng);
+        targets.truncate(size.saturating_sub(1));
+        targets.push(b);
+        let improved = assign::shift_and_reassign(
+            s,
+            (w, a, b),
+            &targets,
+            &mut self.rng,
+            &mut self.dirty,
+            self.eps,
+        );
+        if improved {
+            moves::descend(s, &mut self.dirty, self.eps);
+        }
+        improved
+    }
+
     /// One kick from `cur`: lift a few competing weapons, put them back greedily with noise,
     /// descend and reoptimise around them.
     fn kick(&mut self, s: &mut Shots<'_>) {
@@ -222,6 +329,9 @@ impl Search<'_> {
         }
         if self.rng.random_bool(DP_SHARE) {
             self.reoptimise(s, &lifted[..1]);
+        }
+        if self.rng.random_bool(SHIFT_STEP_SHARE) {
+            self.shift_step(s);
         }
     }
 }
@@ -290,46 +400,22 @@ pub(crate) fn run(
     // The search gets 95 % of the limit; the lower bound, from the best answer, the rest.
     let search_clock = clock.shortened(0.95);
     let mut best = cur.clone();
-    let mut prev = cur.clone();
     record(&mut trace, 0, &best);
-    let (mut iteration, mut last_improvement) = (0u64, 0u64);
+    let mut iteration = 0u64;
     let mut proved = total - best.value >= proved_at;
-    while opts.local_search && !proved && iteration < opts.max_iterations && !search_clock.expired()
-    {
-        iteration += 1;
-        prev.copy_from(&cur);
-        search.kick(&mut cur);
-        if iteration.is_multiple_of(64) {
-            cur.recompute();
-        }
-        if cur.value < best.value - search.eps {
-            cur.recompute();
-            best.copy_from(&cur);
-            search.since_best = 0;
-            last_improvement = iteration;
-            record(&mut trace, iteration, &best);
-            proved = total - best.value >= proved_at;
-        } else {
-            search.since_best += 1;
-            // Accept non-worsening kicks, now and then one a little worse; return to the best
-            // after a while without progress.
-            let slack = if search.rng.random_bool(0.1) {
-                1e-3 * best.value
-            } else {
-                0.0
-            };
-            if search.since_best.is_multiple_of(RESTART_AFTER) {
-                cur.copy_from(&best);
-            } else if cur.value > prev.value + slack + search.eps {
-                cur.copy_from(&prev);
-            }
-        }
-        if opts
-            .stall_iterations
-            .is_some_and(|s| iteration - last_improvement >= s)
-        {
-            break;
-        }
+    if opts.local_search && !proved {
+        iteration = search.ils(
+            &mut cur,
+            &mut best,
+            opts.max_iterations,
+            opts.stall_iterations,
+            &search_clock,
+            &mut |it, b| {
+                record(&mut trace, it, b);
+                total - b.value >= proved_at
+            },
+        );
+        proved = total - best.value >= proved_at;
     }
     let lower = relax::survival_lower_bound(&best, opts.bound_iterations, &|| clock.expired());
     let ub = ub.min(total - lower.max(0.0));

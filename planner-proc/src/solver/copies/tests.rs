@@ -180,6 +180,28 @@ fn neighbourhoods_never_worsen_and_keep_the_sums_exact() {
                 reopt.run(&mut s, &set, 2, &mut dirty, eps);
             }
             check(&mut s, before, "multi-weapon DP");
+            let (w, b) = (
+                rng.random_range(0..weapons.len()),
+                rng.random_range(0..pb.goals()),
+            );
+            if let Some(a) = (0..pb.goals()).find(|&a| a != b && s.count(w, a) > 0) {
+                let (before, counts) = (s.value, s.x.clone());
+                let all: Vec<usize> = (0..pb.goals()).collect();
+                if !super::assign::shift_and_reassign(
+                    &mut s,
+                    (w, a, b),
+                    &all,
+                    &mut rng,
+                    &mut dirty,
+                    eps,
+                ) {
+                    assert_eq!(
+                        s.x, counts,
+                        "a refused forced shift leaves the counts as they were"
+                    );
+                }
+                check(&mut s, before, "forced shift");
+            }
             // A random kick so that the next round starts elsewhere.
             let w = rng.random_range(0..weapons.len());
             if let Some(j) = (0..pb.goals()).find(|&j| s.count(w, j) > 0) {
@@ -252,7 +274,7 @@ fn iteration_budget(seed: u64) -> SolveOptions {
         seed,
         time_limit: None,
         max_iterations: 40,
-        copies: true,
+        copies: solver::CopySearch::Alone,
         ..SolveOptions::default()
     }
 }
@@ -267,4 +289,82 @@ fn same_seed_same_answer_and_never_worse_than_greedy() {
     let greedy = solver::greedy::greedy(&pb);
     assert!(a.objective >= pb.objective(&greedy) - 1e-9);
     assert!(a.feasible);
+}
+
+/// The forced shift repaired by a matching reaches states the plain matching does not: from
+/// local optima of shifts, swaps and repeated plain matchings over every target, it still
+/// finds improvements.
+#[test]
+fn forced_shifts_improve_where_plain_matchings_cannot() {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let mut found = 0;
+    for seed in 0..60 {
+        let pb = tiny(5, 8, 2, 300 + seed);
+        let Some(weapons) = weapons_if_applicable(&pb) else {
+            continue;
+        };
+        let eps = 1e-12 * pb.total_weight();
+        let mut s = random_state(&pb, &weapons, &mut rng);
+        let mut dirty = vec![true; pb.goals()];
+        let all: Vec<usize> = (0..pb.goals()).collect();
+        let mut stuck = 0;
+        while stuck < 20 {
+            moves::descend(&mut s, &mut dirty, eps);
+            if super::assign::reassign(&mut s, &all, &mut rng, &mut dirty, eps) {
+                stuck = 0;
+            } else {
+                stuck += 1;
+            }
+        }
+        let before = s.value;
+        let placed: Vec<(usize, usize)> = (0..weapons.len())
+            .flat_map(|w| (0..pb.goals()).map(move |a| (w, a)))
+            .filter(|&(w, a)| s.count(w, a) > 0)
+            .collect();
+        'shifts: for &(w, a) in &placed {
+            for b in (0..pb.goals()).filter(|&b| b != a) {
+                if super::assign::shift_and_reassign(
+                    &mut s,
+                    (w, a, b),
+                    &all,
+                    &mut rng,
+                    &mut dirty,
+                    eps,
+                ) {
+                    assert!(s.value < before - eps);
+                    found += 1;
+                    break 'shifts;
+                }
+            }
+        }
+    }
+    assert!(
+        found > 0,
+        "no forced shift improved any of the local optima"
+    );
+}
+
+#[test]
+fn hybrid_is_deterministic_never_worse_than_greedy_and_its_trace_only_rises() {
+    for uses in [2, 3] {
+        let pb = tiny(10, 16, uses, 70 + uses as u64);
+        let opts = SolveOptions {
+            copies: solver::CopySearch::Hybrid,
+            trace: true,
+            ..iteration_budget(3)
+        };
+        let a = solver::solve(&pb, &opts).expect("solves");
+        let b = solver::solve(&pb, &opts).expect("solves");
+        assert_eq!(a.assignment, b.assignment, "μ = {uses}");
+        let greedy = solver::greedy::greedy(&pb);
+        assert!(a.objective >= pb.objective(&greedy) - 1e-9);
+        assert!(a.feasible);
+        assert!(
+            a.trace
+                .windows(2)
+                .all(|t| t[1].objective >= t[0].objective - 1e-9)
+        );
+        let last = a.trace.last().expect("a trace").objective;
+        assert!((last - a.objective).abs() <= 1e-9 * pb.total_weight().max(1.0));
+    }
 }
