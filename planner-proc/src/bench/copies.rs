@@ -37,10 +37,10 @@ const GENERATED: [(usize, usize); 3] = [(150, 300), (200, 400), (250, 500)];
 /// A bench's own runs alone made a weak reference: they often all missed the same basins.
 const GENERATED_BEST_SEEN: [((usize, usize, usize), f64); 6] = [
     ((150, 300, 2), 107.0429),
-    ((150, 300, 3), 11.4966),
+    ((150, 300, 3), 11.4867),
     ((200, 400, 2), 109.1354),
-    ((200, 400, 3), 12.9189),
-    ((250, 500, 2), 124.6884),
+    ((200, 400, 3), 12.8938),
+    ((250, 500, 2), 124.6158),
     ((250, 500, 3), 12.9401),
 ];
 

@@ -2,23 +2,32 @@
 //! problems with copies: the second starts from the first's answer.
 //!
 //! The order depends on the uses per weapon, as measured on the WTA files (planner README,
-//! "WTA with several uses per weapon"): with two uses the copy search reaches the best known
-//! far sooner than FIPS, so it goes first and FIPS continues from its answer; with three or
-//! more, FIPS's swarm finds better basins when left to itself (seeded by the copy search's
-//! answer it converged on that basin), so FIPS goes first and the copy search, whose
-//! matchings and forced shifts FIPS does not have, improves FIPS's answer.
+//! "WTA with several uses per weapon"). The copy search always ends: its matchings and forced
+//! shifts lift FIPS's answers out of basins FIPS stays in (100×200×2's S = 116.7009 is one
+//! forced shift and a matching from the optimum). With two uses it also starts, since it
+//! reaches the best known far sooner than FIPS, which then continues from its answer; with
+//! three or more FIPS starts alone: seeded by the copy search's answer its swarm converged on
+//! that basin and ended worse.
 
 use super::copies::{self, Weapons};
 use super::{Clock, Run, SolveOptions, WarmStart, fips};
 use crate::model::Problem;
 
-/// Share of the limit the copy search gets first when no weapon has more than two uses.
-const COPIES_FIRST_SHARE: f64 = 0.3;
-/// Share of the limit FIPS gets first when some weapon has three or more uses.
-const FIPS_FIRST_SHARE: f64 = 0.85;
+/// Shares of the limit (of what is left at each phase's start) with at most two uses per
+/// weapon: copy search, FIPS, then the copy search for the rest.
+const TWO_USES: [f64; 2] = [0.3, 0.55 / 0.7];
+/// With three or more uses: FIPS, then the copy search for the rest.
+const MORE_USES: [f64; 1] = [0.85];
 
-/// Runs both searches within `clock`; the answer is the second's (never worse than the first's,
-/// which it starts from).
+/// One phase of the sequence.
+#[derive(Clone, Copy)]
+enum Phase {
+    Copies,
+    Fips,
+}
+
+/// Runs the phases within `clock`, each seeded with the answer before it; the answer is the
+/// last phase's (never worse than the ones it starts from).
 pub(crate) fn run(
     pb: &Problem,
     weapons: &Weapons,
@@ -31,34 +40,40 @@ pub(crate) fn run(
         .map(|w| weapons.uses(w))
         .max()
         .unwrap_or(1);
-    let copies_first = uses <= 2;
-    let first_clock = clock.shortened(if copies_first {
-        COPIES_FIRST_SHARE
+    let (phases, shares): (&[Phase], &[f64]) = if uses <= 2 {
+        (&[Phase::Copies, Phase::Fips, Phase::Copies], &TWO_USES)
     } else {
-        FIPS_FIRST_SHARE
-    });
-    let first = if copies_first {
-        copies::run(pb, weapons, opts, warm, &first_clock, ub)
-    } else {
-        fips::run(pb, opts, warm, &first_clock, ub)
+        (&[Phase::Fips, Phase::Copies], &MORE_USES)
     };
-    if first.proved {
-        return first;
-    }
     let mut seeded = warm.clone();
-    seeded.assignments.insert(0, first.assignment.clone());
-    let mut second = if copies_first {
-        fips::run(pb, opts, &seeded, clock, ub)
-    } else {
-        copies::run(pb, weapons, opts, &seeded, clock, ub)
+    let mut trace = Vec::new();
+    let (mut iterations, mut bound) = (0, None::<f64>);
+    let mut last = None;
+    for (k, &phase) in phases.iter().enumerate() {
+        // The last phase gets whatever is left.
+        let phase_clock = shares.get(k).map_or(*clock, |&f| clock.shortened(f));
+        let mut run = match phase {
+            Phase::Copies => copies::run(pb, weapons, opts, &seeded, &phase_clock, ub),
+            Phase::Fips => fips::run(pb, opts, &seeded, &phase_clock, ub),
+        };
+        trace.append(&mut run.trace);
+        iterations += run.iterations;
+        bound = match (bound, run.upper_bound) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        let proved = run.proved;
+        seeded.assignments.insert(0, run.assignment.clone());
+        last = Some(run);
+        if proved {
+            break;
+        }
+    }
+    let Some(mut run) = last else {
+        return copies::run(pb, weapons, opts, warm, clock, ub);
     };
-    let mut trace = first.trace;
-    trace.append(&mut second.trace);
-    second.trace = trace;
-    second.iterations += first.iterations;
-    second.upper_bound = match (first.upper_bound, second.upper_bound) {
-        (Some(a), Some(b)) => Some(a.min(b)),
-        (a, b) => a.or(b),
-    };
-    second
+    run.trace = trace;
+    run.iterations = iterations;
+    run.upper_bound = bound;
+    run
 }

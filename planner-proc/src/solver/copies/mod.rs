@@ -45,6 +45,8 @@ const MAX_LIFTED: usize = 250;
 const SHIFT_STEP_SHARE: f64 = 0.3;
 /// Cheapest shifts a forced one is drawn from.
 const SHIFT_CANDIDATES: usize = 50;
+/// Cheapest forced shifts the polish of a start tries in order.
+const POLISH_SHIFTS: usize = 5;
 /// Range of the share of occupied targets a large assignment step lifts a copy from.
 const LARGE_SHARE_MIN: f64 = 0.6;
 const LARGE_SHARE_MAX: f64 = 0.95;
@@ -162,8 +164,8 @@ impl Search<'_> {
         improved
     }
 
-    /// Local optimum of shifts, swaps, assignment steps (until three in a row fail) and
-    /// reoptimisation of a set around every weapon.
+    /// Local optimum of shifts, swaps, assignment steps (until three in a row fail), the
+    /// cheapest forced shifts and reoptimisation of a set around every weapon.
     fn polish(&mut self, s: &mut Shots<'_>) {
         self.dirty.fill(true);
         moves::descend(s, &mut self.dirty, self.eps);
@@ -174,6 +176,15 @@ impl Search<'_> {
                 fails = 0;
             } else {
                 fails += 1;
+            }
+        }
+        // The cheapest forced shifts, in order, from the first again after each success.
+        let (mut rank, mut successes) = (0, 0);
+        while rank < POLISH_SHIFTS && successes < POLISH_SHIFTS * 4 {
+            if self.shift_step(s, Some(rank)) {
+                (rank, successes) = (0, successes + 1);
+            } else {
+                rank += 1;
             }
         }
         let all: Vec<usize> = (0..s.weapons()).collect();
@@ -257,12 +268,14 @@ impl Search<'_> {
         all
     }
 
-    /// One forced shift, drawn from the cheapest ones, repaired by a large assignment step.
-    fn shift_step(&mut self, s: &mut Shots<'_>) -> bool {
+    /// One forced shift, the one of `rank` among the cheapest or one drawn from them, repaired
+    /// by a large assignment step.
+    fn shift_step(&mut self, s: &mut Shots<'_>, rank: Option<usize>) -> bool {
         let shifts = Self::cheapest_shifts(s, SHIFT_CANDIDATES);
         // The cheapest are the likeliest to be repaired into a gain: a pick biased to them.
         let u: f64 = self.rng.random();
-        let Some(&(_, w, a, b)) = shifts.get((u * u * u * shifts.len() as f64) as usize) else {
+        let k = rank.unwrap_or((u * u * u * shifts.len() as f64) as usize);
+        let Some(&(_, w, a, b)) = shifts.get(k) else {
             return false;
         };
         let size = self.large_size(s);
@@ -331,7 +344,7 @@ impl Search<'_> {
             self.reoptimise(s, &lifted[..1]);
         }
         if self.rng.random_bool(SHIFT_STEP_SHARE) {
-            self.shift_step(s);
+            self.shift_step(s, None);
         }
     }
 }
