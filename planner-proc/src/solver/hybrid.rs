@@ -1,5 +1,5 @@
 //! The copy search and FIPS on the robots one after the other on one thread, for weapon–target
-//! problems with copies: the second starts from the first's answer.
+//! problems with copies: each phase starts from the answer of the one before.
 //!
 //! The order depends on the uses per weapon, as measured on the WTA files (planner README,
 //! "WTA with several uses per weapon"). The copy search always ends: its matchings and forced
