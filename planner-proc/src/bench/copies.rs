@@ -44,6 +44,14 @@ const GENERATED_BEST_SEEN: [((usize, usize, usize), f64); 6] = [
     ((250, 500, 3), 12.9401),
 ];
 
+/// [`GENERATED_BEST_SEEN`] of a generated instance; infinite for any other.
+fn best_seen(weapons: usize, targets: usize, uses: usize) -> f64 {
+    GENERATED_BEST_SEEN
+        .iter()
+        .find(|(k, _)| *k == (weapons, targets, uses))
+        .map_or(f64::INFINITY, |(_, v)| *v)
+}
+
 /// Gaps (relative, on S) whose first time is reported.
 const TOLERANCES: [f64; 3] = [0.01, 0.005, 0.001];
 
@@ -97,8 +105,6 @@ struct Case {
     weapons: usize,
     uses: usize,
     best_known: Option<f64>,
-    /// Lowest `S` seen before (generated instances).
-    best_seen: Option<f64>,
 }
 
 fn cases(cfg: &BenchConfig) -> anyhow::Result<Vec<Case>> {
@@ -120,7 +126,6 @@ fn cases(cfg: &BenchConfig) -> anyhow::Result<Vec<Case>> {
             problem,
             uses,
             best_known: Some(best),
-            best_seen: None,
         });
     }
     if !cfg.quick && !public_only(cfg) {
@@ -134,10 +139,6 @@ fn cases(cfg: &BenchConfig) -> anyhow::Result<Vec<Case>> {
                     weapons,
                     uses,
                     best_known: None,
-                    best_seen: GENERATED_BEST_SEEN
-                        .iter()
-                        .find(|(k, _)| *k == (weapons, targets, uses))
-                        .map(|(_, v)| *v),
                 });
             }
         }
@@ -213,7 +214,7 @@ pub fn run(cfg: &BenchConfig, out: &mut String) -> anyhow::Result<Vec<CopiesInst
         let (reference, reference_kind) = match case.best_known {
             Some(b) => (b, "best known (CPLEX, Andersen et al. 2022)".to_string()),
             None => (
-                best_found.min(case.best_seen.unwrap_or(f64::INFINITY)),
+                best_found.min(best_seen(case.weapons, pb.goals(), case.uses)),
                 format!(
                     "lowest of these runs, a {} s CPU run (seed 1001) and the lowest seen before",
                     reference_run.as_secs()

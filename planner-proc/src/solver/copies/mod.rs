@@ -247,25 +247,34 @@ impl Search<'_> {
     /// The `k` shifts of one copy that raise `S` least, cheapest first: `(rise, weapon, from,
     /// to)`.
     fn cheapest_shifts(s: &Shots<'_>, k: usize) -> Vec<(f64, usize, usize, usize)> {
-        let mut all = Vec::new();
+        let by_rise =
+            |x: &(f64, usize, usize, usize), y: &(f64, usize, usize, usize)| x.0.total_cmp(&y.0);
+        // At most 2k kept at a time (copies × targets shifts would be megabytes at 250×500×3):
+        // when full, the k cheapest stay and the k-th becomes the cut-off.
+        let mut kept = Vec::with_capacity(2 * k);
+        let mut cutoff = f64::INFINITY;
+        if k == 0 {
+            return kept;
+        }
         for w in 0..s.weapons() {
             for a in (0..s.m).filter(|&a| s.count(w, a) > 0) {
                 let loss = s.loss(w, a);
                 for b in (0..s.m).filter(|&b| b != a) {
                     let g = s.gain(w, b);
-                    if g > 0.0 {
-                        all.push((loss - g, w, a, b));
+                    if g > 0.0 && loss - g < cutoff {
+                        kept.push((loss - g, w, a, b));
+                        if kept.len() == 2 * k {
+                            kept.select_nth_unstable_by(k - 1, by_rise);
+                            kept.truncate(k);
+                            cutoff = kept[k - 1].0;
+                        }
                     }
                 }
             }
         }
-        let k = k.min(all.len());
-        if k > 0 && k < all.len() {
-            all.select_nth_unstable_by(k - 1, |x, y| x.0.total_cmp(&y.0));
-        }
-        all.truncate(k);
-        all.sort_by(|x, y| x.0.total_cmp(&y.0));
-        all
+        kept.sort_by(by_rise);
+        kept.truncate(k);
+        kept
     }
 
     /// One forced shift, the one of `rank` among the cheapest or one drawn from them, repaired
