@@ -8,7 +8,7 @@
 //! deterministic with the Analyzer and the planner in the loop.
 
 use std::path::PathBuf;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use bus::topics::{
     AnalyzerStatusTopic, AssignmentTopic, FrameTopic, MapTopic, PresenceTopic, ProblemTopic,
@@ -103,6 +103,8 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
     let mut presence = bus.publisher::<PresenceTopic>(SENDER_ANALYZER)?;
     let set = WaitSet::new()?;
     let waiter = set.attach(&[&frames, &assignments, &map_in])?;
+    // Waits for the assignment a frame names without taking the other sources' news.
+    let assignment_waiter = set.attach(&[&assignments])?;
     let silence = Duration::from_secs_f64(args.orphan_check_s.max(0.05));
     presence.send(Presence {
         role: PresenceRole::ANALYZER,
@@ -117,6 +119,8 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
     // robot order, so the Analyzer's state never depends on arrival order.
     let mut pending: Vec<RobotReport> = Vec::new();
     let mut lost_seen = 0u32;
+    // The newest epoch a frame named that never arrived (waited for once only).
+    let mut given_up = 0u64;
     loop {
         match waiter.wait(silence)? {
             Wake::Terminate => return Ok(Ending::Terminated),
@@ -143,16 +147,9 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
             }
             continue;
         };
-        assignments.drain(|view| {
-            let Ok(orders) = view.entries() else { return };
-            if let Err(e) = a.on_assignment(view.header(), orders) {
-                tracing::debug!(error = %e, "assignment not taken");
-                assignments.reject(Rejection::Stale {
-                    field: "assignment.epoch",
-                });
-            }
-        })?;
+        take_assignments(&assignments, a)?;
         let mut tick = None;
+        let mut in_force = 0;
         let mut stop = false;
         frames.drain(|view| {
             let h = view.header();
@@ -161,6 +158,7 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
                 return;
             }
             tick = Some(h.tick);
+            in_force = u64::from(h.epoch);
             // A robot whose process died leaves the RobotList now, not after missed reports,
             // so its goal goes back to the planner at once.
             if h.lost != lost_seen {
@@ -176,6 +174,21 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
             return Ok(Ending::Stopped);
         }
         let Some(tick) = tick else { continue };
+        // The assignment the frame puts in force opens its reward window at the last closed
+        // tick: it must be taken before this frame closes another.
+        if in_force > held_epoch(a) && in_force > given_up {
+            match await_assignment(&assignment_waiter, &assignments, a, in_force)? {
+                Awaited::Taken => {}
+                Awaited::Missing => {
+                    tracing::warn!(
+                        epoch = in_force,
+                        "the assignment in force never arrived; the Analyzer goes on without it"
+                    );
+                    given_up = in_force;
+                }
+                Awaited::Terminate => return Ok(Ending::Terminated),
+            }
+        }
         // READY only tells the orchestrator a robot's controller is built.
         reports.drain(|r| {
             if r.kind == ReportKind::READY {
@@ -250,4 +263,58 @@ fn save(path: &std::path::Path, analyzer: &Analyzer) -> Result<(), ProcessError>
         path: path.to_path_buf(),
         source,
     })
+}
+
+/// How long the Analyzer waits for the assignment a frame puts in force. The orchestrator
+/// already holds it, so it is on its way (a publisher fills its subscribers' queues one
+/// after the other); only a lost sample waits this long.
+const ASSIGNMENT_WAIT: Duration = Duration::from_millis(100);
+
+/// Takes the planner's queued assignments.
+fn take_assignments(
+    assignments: &bus::SliceSubscriber<AssignmentTopic>,
+    a: &mut Analyzer,
+) -> Result<(), BusError> {
+    assignments.drain(|view| {
+        let Ok(orders) = view.entries() else { return };
+        if let Err(e) = a.on_assignment(view.header(), orders) {
+            tracing::debug!(error = %e, "assignment not taken");
+            assignments.reject(Rejection::Stale {
+                field: "assignment.epoch",
+            });
+        }
+    })?;
+    Ok(())
+}
+
+fn held_epoch(a: &Analyzer) -> u64 {
+    a.assignment().map_or(0, |(epoch, _)| epoch)
+}
+
+/// How a wait for the assignment in force ended.
+enum Awaited {
+    Taken,
+    /// Not within [`ASSIGNMENT_WAIT`].
+    Missing,
+    /// A termination request arrived meanwhile.
+    Terminate,
+}
+
+/// Waits until assignment `epoch` (or a newer one) is taken.
+fn await_assignment(
+    waiter: &bus::Waiter<'_, '_>,
+    assignments: &bus::SliceSubscriber<AssignmentTopic>,
+    a: &mut Analyzer,
+    epoch: u64,
+) -> Result<Awaited, BusError> {
+    let deadline = Instant::now() + ASSIGNMENT_WAIT;
+    while held_epoch(a) < epoch {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match waiter.wait(left)? {
+            Wake::Ready { .. } => take_assignments(assignments, a)?,
+            Wake::Timeout => return Ok(Awaited::Missing),
+            Wake::Terminate => return Ok(Awaited::Terminate),
+        }
+    }
+    Ok(Awaited::Taken)
 }

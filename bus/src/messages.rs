@@ -298,8 +298,12 @@ pub struct FrameHeader {
     /// Robots whose process was lost so far (their entries say [`BodyStatus::LOST`]); a change tells
     /// the Analyzer to look.
     pub lost: u32,
-    /// Unused, keeps the layout 8-byte aligned.
-    pub reserved: u32,
+    /// The assignment epoch in force from this frame on: the newest the orchestrator has taken
+    /// (0: none yet). Robots and the Analyzer act on exactly this one, and wait for it if it is
+    /// still on its way to them: a publisher fills its subscribers' queues one after the
+    /// other, so the orchestrator may hold an assignment that a robot's queue does not yet.
+    /// (Epochs are at most one per tick, and ticks fit 32 bits.)
+    pub epoch: u32,
 }
 
 /// [`FrameHeader::flags`]: a set of bits, each one of the constants; a receiver rejects a frame

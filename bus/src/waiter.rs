@@ -187,6 +187,8 @@ impl WaitSet {
             sources: sources.to_vec(),
             alarm_seen,
             budget: Cell::new(SpinBudget::default()),
+            words: Cell::new(Vec::with_capacity(sources.len())),
+            entries: Cell::new(Vec::with_capacity(sources.len() + 2)),
         })
     }
 }
@@ -197,6 +199,10 @@ pub struct Waiter<'w, 'a> {
     sources: Vec<&'a dyn Wakeup>,
     alarm_seen: Cell<u32>,
     budget: Cell<SpinBudget>,
+    /// Reused buffers of a sleep (the words it waits on, the `futex_waitv` entries): a wait
+    /// allocates nothing.
+    words: Cell<Vec<u32>>,
+    entries: Cell<Vec<WaitEntry>>,
 }
 
 impl std::fmt::Debug for Waiter<'_, '_> {
@@ -270,12 +276,12 @@ impl Waiter<'_, '_> {
             at(Step::Registered);
             // The last look: the words as they are now are what the sleep waits to change
             // (with a quorum they may have moved since `seen` without reaching it).
-            let Some(words) = self.recheck(rings) else {
+            if !self.recheck(rings) {
                 self.unregister();
                 continue;
-            };
+            }
             at(Step::Rechecked);
-            let slept = self.sleep(&words, signal_seen, deadline_ts);
+            let slept = self.sleep(signal_seen, deadline_ts);
             self.unregister();
             match slept? {
                 Slept::Woken | Slept::TimedOut | Slept::Interrupted => {}
@@ -434,28 +440,31 @@ impl Waiter<'_, '_> {
         }
     }
 
-    /// The current word of every source, or `None` if one is ready or the alarm rang.
-    fn recheck(&self, rings: u32) -> Option<Vec<u32>> {
-        let mut words = Vec::with_capacity(self.sources.len());
+    /// Keeps the current word of every source for the sleep; false if one is ready or the
+    /// alarm rang.
+    fn recheck(&self, rings: u32) -> bool {
+        let mut words = self.words.take();
+        words.clear();
+        let mut quiet = true;
         for s in &self.sources {
             let w = s.wake_source();
             let now = w.bell.value();
             if bell::reached(now, w.seen.get().wrapping_add(rings)) {
-                return None;
+                quiet = false;
+                break;
             }
             words.push(now);
         }
-        (!self.alarm_changed()).then_some(words)
+        self.words.set(words);
+        quiet && !self.alarm_changed()
     }
 
-    fn sleep(
-        &self,
-        words: &[u32],
-        signal_seen: u32,
-        deadline: Option<libc::timespec>,
-    ) -> Result<Slept, BusError> {
-        let mut entries = Vec::with_capacity(self.sources.len() + 2);
-        for (s, &now) in self.sources.iter().zip(words) {
+    /// Sleeps on the words [`Waiter::recheck`] kept.
+    fn sleep(&self, signal_seen: u32, deadline: Option<libc::timespec>) -> Result<Slept, BusError> {
+        let words = self.words.take();
+        let mut entries = self.entries.take();
+        entries.clear();
+        for (s, &now) in self.sources.iter().zip(words.iter()) {
             entries.push(WaitEntry::new(
                 s.wake_source().bell.word(),
                 now,
@@ -474,7 +483,10 @@ impl Waiter<'_, '_> {
             signal_seen,
             Sharing::Private,
         ));
-        futex::waitv(&entries, deadline)
+        let slept = futex::waitv(&entries, deadline);
+        self.words.set(words);
+        self.entries.set(entries);
+        slept
     }
 }
 

@@ -111,6 +111,19 @@ pub enum RobotScheduling {
     Normal,
 }
 
+impl RobotScheduling {
+    /// The default under `clock`. Batch keeps the lockstep's frame fan-out from being
+    /// preempted; under the realtime clock a robot's answer has a deadline, and waiting for
+    /// a slice to end misses it: 4.75 % of robot-ticks missed against 1.16 % with `normal`
+    /// (100 robots at 500 Hz, README *Scale*).
+    pub fn for_clock(clock: ClockMode) -> Self {
+        match clock {
+            ClockMode::Lockstep => RobotScheduling::Batch,
+            ClockMode::Realtime => RobotScheduling::Normal,
+        }
+    }
+}
+
 /// What the bus can carry: scenarios beyond it are refused before anything starts.
 pub fn bus_capacity() -> Capacity {
     Capacity {

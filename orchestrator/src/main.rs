@@ -154,9 +154,10 @@ struct ProcessArgs {
     #[arg(long, default_value_t = 20,
           value_parser = clap::value_parser!(u64).range(0..=limits::RESTART_BACKOFF_MS))]
     restart_backoff_ms: u64,
-    /// How the robot processes are scheduled.
-    #[arg(long, value_enum, default_value = "batch")]
-    robot_scheduling: RobotScheduling,
+    /// How the robot processes are scheduled [default: batch under the lockstep clock, normal
+    /// under the realtime clock, where a robot must answer within its period].
+    #[arg(long, value_enum)]
+    robot_scheduling: Option<RobotScheduling>,
     /// Robots hosted by one robot process: one wake-up and one set of bus ports for K
     /// controllers, each robot keeping its own controller, stream and report. For swarms
     /// beyond a machine's process budget (the bus holds 2048 robot processes); a fault on one
@@ -194,7 +195,7 @@ impl ProcessArgs {
                 .context("cannot find the orchestrator's own executable")?,
             progress: false,
             remote: None,
-            robot_scheduling: self.robot_scheduling,
+            robot_scheduling: self.robot_scheduling.unwrap_or(RobotScheduling::Batch),
             robots_per_process: self.robots_per_process,
             record: None,
             live: None,
@@ -580,6 +581,10 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
     }
     let config = RunConfig {
         clock: args.clock,
+        robot_scheduling: args
+            .process
+            .robot_scheduling
+            .unwrap_or(RobotScheduling::for_clock(args.clock)),
         planner: args.planner,
         progress: !args.quiet,
         faults,
@@ -625,11 +630,15 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
     );
     if report.clock == "realtime" {
         println!(
-            "deadlines: {} of {} robot-ticks missed ({:.3} %), {} ticks late",
+            "deadlines: {} of {} robot-ticks missed ({:.3} %), {} ticks late, start lag p50 {:.3} / p99 {:.3} / max {:.3} ms, {} slips",
             report.deadlines.robot_ticks_missed,
             report.deadlines.robot_ticks,
             100.0 * report.deadlines.missed_fraction,
-            report.deadlines.late_ticks
+            report.deadlines.late_ticks,
+            report.deadlines.start_lag_ms.p50,
+            report.deadlines.start_lag_ms.p99,
+            report.deadlines.start_lag_ms.max,
+            report.deadlines.slips
         );
     }
     for f in &report.faults {

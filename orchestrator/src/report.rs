@@ -164,9 +164,16 @@ pub struct Deadlines {
     pub robot_ticks_missed: u64,
     /// `robot_ticks_missed / robot_ticks`.
     pub missed_fraction: f64,
-    /// Realtime clock: ticks that ended after their period, so that the next began late
-    /// (0 under the lockstep clock, which has no period).
+    /// Realtime clock: ticks whose work ended after the next tick was due, so that it began
+    /// late (0 under the lockstep clock, which has no period).
     pub late_ticks: u64,
+    /// Realtime clock: how late ticks began against their due time `t0 + k·dt`.
+    #[serde(default)]
+    pub start_lag_ms: Percentiles,
+    /// Realtime clock: times a tick began a whole period or more behind and the schedule
+    /// slipped to it (instead of a burst of ticks to catch up).
+    #[serde(default)]
+    pub slips: u64,
 }
 
 /// The planner's side of a run.

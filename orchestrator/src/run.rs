@@ -329,7 +329,13 @@ fn build_report(
             robot_ticks: m.robot_ticks,
             robot_ticks_missed: m.robot_ticks_late,
             missed_fraction: m.robot_ticks_late as f64 / m.robot_ticks.max(1) as f64,
-            late_ticks: m.late_ticks,
+            late_ticks: m.pacer.as_ref().map_or(0, |p| p.late),
+            start_lag_ms: m
+                .pacer
+                .as_ref()
+                .map(|p| p.lag.percentiles())
+                .unwrap_or_default(),
+            slips: m.pacer.as_ref().map_or(0, |p| p.slips),
         },
         faults: m.faults.clone(),
         corrupted: m

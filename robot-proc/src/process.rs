@@ -167,6 +167,9 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
     };
     let set = WaitSet::new()?;
     let waiter = set.attach(&[&frames, &map_in])?;
+    let assignment_waiter = set.attach(&[&assignments])?;
+    // Assignments a frame put in force that never arrived (counted as dropped samples).
+    let mut missing_assignments = 0u64;
     for robot in &robots {
         let hello = RobotReport {
             kind: ReportKind::HELLO,
@@ -177,8 +180,10 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
 
     let mut ending = Ending::Stopped;
     let silence = Duration::from_secs_f64(args.orphan_check_s.max(0.05));
-    // Frame entries of this tick, one per hosted robot (reused: no allocation per tick).
+    // Frame entries of this tick, one per hosted robot, and the entries of a frame being read
+    // (both reused: no allocation per tick).
     let mut senses: Vec<Option<RobotSense>> = vec![None; robots.len()];
+    let mut reading: Vec<RobotSense> = Vec::with_capacity(robots.len());
     loop {
         match waiter.wait(silence)? {
             Wake::Terminate => {
@@ -202,21 +207,60 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             take_map(&map, &mut robots, &mut consensus, &mut out)?;
         }
         take_assignments(&assignments, &mut robots)?;
-        let (tick, others) = match read_frame(&frames, &robots, &mut senses, consensus.is_some())? {
+        let frame = read_frame(
+            &frames,
+            &robots,
+            &mut senses,
+            &mut reading,
+            consensus.is_some(),
+        )?;
+        let (tick, in_force, others) = match frame {
             Frame::Stop => break,
             Frame::None => continue,
-            Frame::Tick { tick, others } => (tick, others),
+            Frame::Tick {
+                tick,
+                epoch,
+                others,
+            } => (tick, epoch, others),
         };
-        let counts = port_counts(&frames, &map_in, &assignments, &consensus);
+        if args.policy == Policy::Planner && robots[0].lacks(in_force) {
+            match await_assignment(&assignment_waiter, &assignments, &mut robots, in_force)? {
+                Awaited::Taken => {}
+                Awaited::Missing => {
+                    tracing::warn!(
+                        robot = args.id,
+                        epoch = in_force,
+                        "the assignment in force never arrived; acting on the one before"
+                    );
+                    robots[0].given_up = in_force;
+                    missing_assignments += 1;
+                }
+                Awaited::Terminate => {
+                    ending = Ending::Terminated;
+                    break;
+                }
+            }
+        }
+        let mut counts = port_counts(&frames, &map_in, &assignments, &consensus);
+        counts.1 += missing_assignments;
         for (i, (robot, sense)) in robots.iter_mut().zip(senses.iter_mut()).enumerate() {
             let Some(sense) = sense.take() else {
                 continue;
             };
-            let report = robot.answer(tick, &sense, &others, consensus.as_mut(), counts, i == 0)?;
+            let report = robot.answer(
+                tick,
+                in_force,
+                &sense,
+                &others,
+                consensus.as_mut(),
+                counts,
+                i == 0,
+            )?;
             out.send_as(robot.id, report)?;
         }
     }
-    let (rejected, dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
+    let (rejected, mut dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
+    dropped += missing_assignments;
     for (i, robot) in robots.iter_mut().enumerate() {
         let last_tick = robot.last_tick;
         let mut bye = robot.report(ReportKind::BYE, last_tick, &idle());
@@ -261,11 +305,11 @@ fn take_map(
     Ok(())
 }
 
-/// Takes the queued assignments as pending orders. An assignment built at tick t applies from
-/// frame t + 1 on: the orchestrator waits for it before that frame. A robot scheduled late for
-/// frame t may already hold it; it waits here so that every robot acts on the same epoch at
-/// every tick. The robots of one process take the same assignments, so the first one's state
-/// speaks for all.
+/// Takes the queued assignments as pending orders. An assignment is in force from the first
+/// frame that names its epoch (the orchestrator names the newest it has taken): a robot
+/// scheduled late may already hold a newer one, which waits here until a frame names it, so
+/// that every robot acts on the same epoch at every tick. The robots of one process take the
+/// same assignments, so the first one's state speaks for all.
 fn take_assignments(
     assignments: &bus::SliceSubscriber<AssignmentTopic>,
     robots: &mut [Robot],
@@ -273,7 +317,7 @@ fn take_assignments(
     assignments.drain(|view| {
         let h = view.header();
         let first = &robots[0];
-        if h.epoch <= first.epoch || first.pending.is_some_and(|p| p.epoch >= h.epoch) {
+        if h.epoch <= first.epoch || first.pending.last().is_some_and(|p| p.epoch >= h.epoch) {
             assignments.reject(Rejection::Stale {
                 field: "assignment.epoch",
             });
@@ -302,9 +346,11 @@ fn take_assignments(
             orders.push(goal);
         }
         for (robot, goal) in robots.iter_mut().zip(orders) {
-            robot.pending = Some(Pending {
+            if robot.pending.len() == MAX_PENDING {
+                robot.pending.remove(0);
+            }
+            robot.pending.push(Pending {
                 epoch: h.epoch,
-                tick: h.tick,
                 goal,
             });
         }
@@ -318,16 +364,22 @@ enum Frame {
     Stop,
     /// No usable frame.
     None,
-    /// The newest frame's tick (each hosted robot's entry is in `senses`), and under CBBA the
-    /// other robots' positions.
-    Tick { tick: u64, others: Vec<Peer> },
+    /// The newest frame's tick and the assignment epoch it puts in force (each hosted robot's
+    /// entry is in `senses`), and under CBBA the other robots' positions.
+    Tick {
+        tick: u64,
+        epoch: u64,
+        others: Vec<Peer>,
+    },
 }
 
-/// Reads the newest frame: every hosted robot's entry, or none of them.
+/// Reads the newest frame: every hosted robot's entry, or none of them (`reading` holds a
+/// frame's entries until all are known good).
 fn read_frame(
     frames: &bus::SliceSubscriber<FrameTopic>,
     robots: &[Robot],
     senses: &mut [Option<RobotSense>],
+    reading: &mut Vec<RobotSense>,
     with_peers: bool,
 ) -> Result<Frame, BusError> {
     let mut frame = Frame::None;
@@ -336,18 +388,20 @@ fn read_frame(
             frame = Frame::Stop;
             return;
         }
-        let entries: Option<Vec<RobotSense>> = robots
-            .iter()
-            .map(|robot| view.entry(robot.id as usize).ok())
-            .collect();
-        if let Some(entries) = entries
-            && !matches!(frame, Frame::Stop)
-        {
-            for (slot, entry) in senses.iter_mut().zip(entries) {
-                *slot = Some(entry);
+        reading.clear();
+        for robot in robots {
+            match view.entry(robot.id as usize) {
+                Ok(entry) => reading.push(entry),
+                Err(_) => return,
+            }
+        }
+        if !matches!(frame, Frame::Stop) {
+            for (slot, entry) in senses.iter_mut().zip(reading.iter()) {
+                *slot = Some(*entry);
             }
             frame = Frame::Tick {
                 tick: view.header().tick,
+                epoch: u64::from(view.header().epoch),
                 others: if with_peers { peers(view) } else { Vec::new() },
             };
         }
@@ -397,8 +451,10 @@ struct Robot {
     goal: Option<GoalSpec>,
     /// A new goal's control latency, reported once with the next report.
     latency: Option<(u32, u64)>,
-    /// The newest assignment received, not yet in force.
-    pending: Option<Pending>,
+    /// Assignments received and not yet in force, oldest first.
+    pending: Vec<Pending>,
+    /// The newest epoch a frame put in force that never arrived (waited for once only).
+    given_up: u64,
     /// Under CBBA: the fire its bundle holds and where it is, decided this tick.
     cbba_target: Option<(u32, Point)>,
 }
@@ -407,9 +463,45 @@ struct Robot {
 #[derive(Debug, Clone, Copy)]
 struct Pending {
     epoch: u64,
-    /// The tick it was built at; it applies from the next frame on.
-    tick: u64,
     goal: Option<GoalSpec>,
+}
+
+/// Assignments a robot keeps while they wait for a frame to put them in force. Epochs come at
+/// most one per tick and each is in force from the frame after it was built, so more than
+/// two wait only if frames were lost; the oldest then go.
+const MAX_PENDING: usize = 8;
+
+/// How long a robot waits for the assignment a frame puts in force. The orchestrator already
+/// holds it, so it is on its way (a publisher fills its subscribers' queues one after the
+/// other); only a lost sample waits this long.
+const ASSIGNMENT_WAIT: Duration = Duration::from_millis(100);
+
+/// How a wait for the assignment in force ended.
+enum Awaited {
+    Taken,
+    /// Not within [`ASSIGNMENT_WAIT`].
+    Missing,
+    /// A termination request arrived meanwhile.
+    Terminate,
+}
+
+/// Waits until the robots hold assignment `epoch` (or a newer one).
+fn await_assignment(
+    waiter: &bus::Waiter<'_, '_>,
+    assignments: &bus::SliceSubscriber<AssignmentTopic>,
+    robots: &mut [Robot],
+    epoch: u64,
+) -> Result<Awaited, BusError> {
+    let deadline = std::time::Instant::now() + ASSIGNMENT_WAIT;
+    while robots[0].lacks(epoch) {
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        match waiter.wait(left)? {
+            Wake::Ready { .. } => take_assignments(assignments, robots)?,
+            Wake::Timeout => return Ok(Awaited::Missing),
+            Wake::Terminate => return Ok(Awaited::Terminate),
+        }
+    }
+    Ok(Awaited::Taken)
 }
 
 impl Robot {
@@ -433,7 +525,8 @@ impl Robot {
             epoch: 0,
             goal: None,
             latency: None,
-            pending: None,
+            pending: Vec::new(),
+            given_up: 0,
             cbba_target: None,
         }
     }
@@ -508,10 +601,25 @@ impl Robot {
         }
     }
 
-    fn decide(&mut self, tick: u64, sense: &RobotSense) -> Result<RobotReport, RobotError> {
+    /// True if a frame putting `epoch` in force finds the robot without it (and it was not
+    /// given up on already).
+    fn lacks(&self, epoch: u64) -> bool {
+        epoch > self.epoch
+            && epoch > self.given_up
+            && self.pending.last().is_none_or(|p| p.epoch < epoch)
+    }
+
+    fn decide(
+        &mut self,
+        tick: u64,
+        in_force: u64,
+        sense: &RobotSense,
+    ) -> Result<RobotReport, RobotError> {
         self.last_tick = tick;
-        if let Some(p) = self.pending.filter(|p| p.tick < tick) {
-            self.pending = None;
+        // The newest assignment the frame puts in force; older pending ones are superseded.
+        if let Some(k) = self.pending.iter().rposition(|p| p.epoch <= in_force) {
+            let p = self.pending[k];
+            self.pending.drain(..=k);
             self.take_order(p.epoch, p.goal);
         }
         if tick.is_multiple_of(self.resources_every)
@@ -589,11 +697,14 @@ impl Robot {
         Ok(report)
     }
 
-    /// This robot's answer to frame `tick`: its CBBA round (with `consensus`), its decision
-    /// and its report; `first` carries the process's port `counts` (rejected, dropped).
+    /// This robot's answer to frame `tick`, which puts assignment `in_force` in force: its
+    /// CBBA round (with `consensus`), its decision and its report; `first` carries the
+    /// process's port `counts` (rejected, dropped).
+    #[allow(clippy::too_many_arguments)]
     fn answer(
         &mut self,
         tick: u64,
+        in_force: u64,
         sense: &RobotSense,
         others: &[Peer],
         consensus: Option<&mut Consensus>,
@@ -609,7 +720,7 @@ impl Robot {
             }
             None => None,
         };
-        let mut report = self.decide(tick, sense)?;
+        let mut report = self.decide(tick, in_force, sense)?;
         // The process's ports are counted once, on its first robot (which alone reads the
         // process's CPU time and memory, too).
         if first {

@@ -1,14 +1,16 @@
-//! The robot process's own resource use, read from `/proc/self`.
+//! The robot process's own resource use: CPU time from `getrusage`, resident memory from
+//! `/proc/self/statm`.
 //!
-//! A [`ResourceProbe`] keeps both procfs files open and re-reads them from offset 0 into a
-//! reused buffer, so one sample is two `pread` calls and a parse, no allocation.
+//! A [`ResourceProbe`] keeps the procfs file open and re-reads it from offset 0 into a reused
+//! buffer, so one sample is one `getrusage`, one `pread` and a parse, no allocation. CPU time
+//! comes from `getrusage` rather than `/proc/self/stat`: microseconds instead of clock ticks,
+//! and a fraction of the cost (procfs formats 52 fields; it was 3 % of a robot's CPU).
 
 use std::fs::File;
 use std::os::unix::fs::FileExt;
 
 use thiserror::Error;
 
-const STAT: &str = "/proc/self/stat";
 const STATM: &str = "/proc/self/statm";
 
 /// CPU time and resident memory of this process at one instant.
@@ -32,6 +34,9 @@ impl ProcessResources {
 /// Reading process resources failed.
 #[derive(Debug, Error)]
 pub enum ResourceError {
+    /// `getrusage` failed.
+    #[error("getrusage: {0}")]
+    Rusage(#[source] std::io::Error),
     /// A procfs file could not be opened or read.
     #[error("cannot read {path}: {source}")]
     Io {
@@ -64,23 +69,19 @@ pub enum ResourceError {
 /// Reads this process's CPU time and RSS; cheap enough to call every few ticks.
 #[derive(Debug)]
 pub struct ResourceProbe {
-    stat: File,
     statm: File,
-    clock_ticks_per_s: u64,
     page_size: u64,
     buf: Vec<u8>,
 }
 
 impl ResourceProbe {
-    /// Opens `/proc/self/stat` and `/proc/self/statm` and queries the clock tick and page size.
+    /// Opens `/proc/self/statm` and queries the page size.
     pub fn new() -> Result<Self, ResourceError> {
-        let open = |path: &'static str| {
-            File::open(path).map_err(|source| ResourceError::Io { path, source })
-        };
         Ok(Self {
-            stat: open(STAT)?,
-            statm: open(STATM)?,
-            clock_ticks_per_s: sysconf("_SC_CLK_TCK", libc::_SC_CLK_TCK)?,
+            statm: File::open(STATM).map_err(|source| ResourceError::Io {
+                path: STATM,
+                source,
+            })?,
             page_size: sysconf("_SC_PAGESIZE", libc::_SC_PAGESIZE)?,
             buf: vec![0; 1024],
         })
@@ -88,10 +89,7 @@ impl ResourceProbe {
 
     /// Takes one sample.
     pub fn sample(&mut self) -> Result<ProcessResources, ResourceError> {
-        let text = read_whole(&self.stat, STAT, &mut self.buf)?;
-        let (utime, stime) = parse_stat(text)?;
-        let to_us = |ticks: u64| ticks.saturating_mul(1_000_000) / self.clock_ticks_per_s;
-        let (cpu_user_us, cpu_system_us) = (to_us(utime), to_us(stime));
+        let (cpu_user_us, cpu_system_us) = cpu_times()?;
         let text = read_whole(&self.statm, STATM, &mut self.buf)?;
         let resident_pages = parse_statm(text)?;
         Ok(ProcessResources {
@@ -100,6 +98,23 @@ impl ResourceProbe {
             rss_bytes: resident_pages.saturating_mul(self.page_size),
         })
     }
+}
+
+/// This process's user and system CPU time, microseconds.
+fn cpu_times() -> Result<(u64, u64), ResourceError> {
+    // SAFETY: all-zero is a valid `rusage` (plain integers); getrusage fills it.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: `usage` is a valid, writable rusage for the call's duration.
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) } != 0 {
+        return Err(ResourceError::Rusage(std::io::Error::last_os_error()));
+    }
+    let us = |t: libc::timeval| {
+        u64::try_from(t.tv_sec)
+            .unwrap_or(0)
+            .saturating_mul(1_000_000)
+            .saturating_add(u64::try_from(t.tv_usec).unwrap_or(0))
+    };
+    Ok((us(usage.ru_utime), us(usage.ru_stime)))
 }
 
 fn sysconf(name: &'static str, key: libc::c_int) -> Result<u64, ResourceError> {
@@ -136,34 +151,6 @@ fn read_whole<'b>(
     }
 }
 
-/// `utime` and `stime` (fields 14 and 15, clock ticks). The command name (field 2) is in
-/// parentheses and may contain spaces, so fields are counted after its closing parenthesis.
-fn parse_stat(text: &str) -> Result<(u64, u64), ResourceError> {
-    let after_comm = text
-        .rfind(')')
-        .map(|i| &text[i + 1..])
-        .ok_or(ResourceError::Parse {
-            path: STAT,
-            field: "comm",
-            reason: "no closing parenthesis".into(),
-        })?;
-    // Field 3 (state) is the first after the command name.
-    let mut fields = after_comm.split_ascii_whitespace().skip(14 - 3);
-    let mut next = |field: &'static str| -> Result<u64, ResourceError> {
-        let raw = fields.next().ok_or(ResourceError::Parse {
-            path: STAT,
-            field,
-            reason: "missing".into(),
-        })?;
-        raw.parse().map_err(|e| ResourceError::Parse {
-            path: STAT,
-            field,
-            reason: format!("{raw:?}: {e}"),
-        })
-    };
-    Ok((next("utime")?, next("stime")?))
-}
-
 /// `resident` (second field, pages).
 fn parse_statm(text: &str) -> Result<u64, ResourceError> {
     let raw = text
@@ -189,7 +176,7 @@ mod tests {
     fn samples_are_plausible_and_cpu_time_grows_with_work() {
         let mut probe = ResourceProbe::new().unwrap();
         let before = probe.sample().unwrap();
-        // Burn CPU deterministically until the clock-tick counter (10 ms granularity) moves.
+        // Burn CPU deterministically until the CPU clock moves.
         let mut acc = 0u64;
         let mut after = before;
         while after.cpu_total_us() <= before.cpu_total_us() {
@@ -213,17 +200,7 @@ mod tests {
     }
 
     #[test]
-    fn stat_parsing_handles_spaces_in_the_command_name() {
-        let line = "4242 (my robot) S 1 2 3 4 5 6 7 8 9 10 250 37 0 0 20 0 1 0 100 0 0";
-        assert_eq!(parse_stat(line).unwrap(), (250, 37));
-        assert!(matches!(
-            parse_stat("4242 my robot S"),
-            Err(ResourceError::Parse { field: "comm", .. })
-        ));
-        assert!(matches!(
-            parse_stat("1 (x) S 1 2"),
-            Err(ResourceError::Parse { field: "utime", .. })
-        ));
+    fn statm_parsing_takes_the_resident_field() {
         assert_eq!(parse_statm("1000 321 10 1 0 50 0\n").unwrap(), 321);
         assert!(parse_statm("1000").is_err());
     }

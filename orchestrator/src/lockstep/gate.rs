@@ -4,8 +4,9 @@
 //!
 //! A tick waits for every robot up when its frame went out, the Analyzer if it was up, and,
 //! if the Analyzer's answer says a problem went out while the planner is up, the planner's
-//! assignment for it. Under the lockstep clock it closes when all of them are in or the tick
-//! bound passed; under the realtime clock at `dt` after the tick began, answers or not.
+//! assignment for it. It closes when all of them are in, or when its bound passed: under the
+//! lockstep clock the tick bound after the frame, under the realtime clock the end of the
+//! tick's period (`dt` after it was due), answers or not.
 //!
 //! A recorded lockstep run also waits for the recorder to have taken the tick's frame (and with
 //! it every earlier sample) out of shared memory: no queue then holds more than the samples of
@@ -212,10 +213,10 @@ impl Gate {
             && self.recorder_done()
     }
 
-    /// The tick may close at `now`: all answers are in (lockstep clock) or the deadline
-    /// passed.
+    /// The tick may close at `now`: all answers are in or the deadline passed. A realtime
+    /// tick that closes early steps the world early and sleeps until the next is due.
     pub(crate) fn closes(&self, now: Instant, newest_epoch: u64) -> bool {
-        (self.clock == ClockMode::Lockstep && self.all_in(newest_epoch)) || now >= self.deadline
+        self.all_in(newest_epoch) || now >= self.deadline
     }
 
     /// True if it is time to look for dead children at `now`: a [`REAP_SLICE`] since the last
@@ -424,16 +425,17 @@ mod tests {
     }
 
     #[test]
-    fn a_realtime_tick_lasts_its_period_whatever_came_in() {
+    fn a_realtime_tick_closes_when_all_are_in_or_at_the_end_of_its_period() {
         let (mut gate, t0) = opened(ClockMode::Realtime);
         all_robots_answer(&mut gate);
-        gate.analyzer_answered(0, true);
-        assert!(gate.all_in(0));
-        assert!(!gate.closes(t0 + ms(99), 0));
+        assert!(!gate.closes(t0 + ms(99), 0), "the Analyzer is still out");
         assert!(
             gate.closes(t0 + PERIOD, 0),
             "the period counts from the tick's start"
         );
+        gate.analyzer_answered(0, true);
+        assert!(gate.all_in(0));
+        assert!(gate.closes(t0 + ms(2), 0), "everyone is in");
     }
 
     #[test]

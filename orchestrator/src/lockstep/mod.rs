@@ -30,6 +30,7 @@ mod bids;
 mod collect;
 mod crew;
 mod gate;
+mod pace;
 mod ports;
 mod record;
 mod spawn;
@@ -57,6 +58,7 @@ use crate::wire;
 use crate::world::{RobotCommand, RobotStatus, World};
 use crew::Crew;
 use gate::Gate;
+use pace::Pacer;
 use ports::{Inbox, Outbox, Waiters};
 pub use spawn::analyzer_config_for;
 
@@ -109,8 +111,8 @@ pub(crate) struct Measured {
     /// came late or not at all, whatever the clock.
     pub robot_ticks: u64,
     pub robot_ticks_late: u64,
-    /// Realtime clock: ticks that ended after their period (the next one started late).
-    pub late_ticks: u64,
+    /// Realtime clock: its schedule, with how late ticks started and ended.
+    pub pacer: Option<Pacer>,
     /// CPU time over the tick loop, per role.
     pub cpu: usage::TickLoopCpu,
     /// Each robot process's memory right after the last tick.
@@ -254,6 +256,13 @@ impl<'r> Lockstep<'r> {
             "every process is ready; the clock starts"
         );
         let started = Instant::now();
+        if self.config.clock == ClockMode::Realtime {
+            realtime_timer_slack();
+            self.m.pacer = Some(Pacer::new(
+                started,
+                Duration::from_secs_f64(self.scenario().dt()),
+            ));
+        }
         for tick in 0..ticks {
             if !self.tick(tick, &progress)? {
                 break;
@@ -276,11 +285,13 @@ impl<'r> Lockstep<'r> {
             }
         }
         let started = Instant::now();
+        // Under the realtime clock the tick's period counts from when it was due.
+        let due = self.m.pacer.as_mut().map_or(started, |p| p.begin(started));
         self.inject(tick)?;
         self.supervise(tick)?;
         self.publish_truth(tick)?;
         let (sensed, sent) = self.publish_frame(tick)?;
-        self.collect_answers(tick, started, sent)?;
+        self.collect_answers(tick, due, sent)?;
         self.take_bids(tick, started)?;
         let collected = Instant::now();
         self.judge_missed(tick);
@@ -297,14 +308,12 @@ impl<'r> Lockstep<'r> {
         self.m.tick.record(stepped - started);
         self.m.ticks_done = tick + 1;
         progress.inc(1);
-        if self.config.clock == ClockMode::Realtime {
-            let next = started + Duration::from_secs_f64(self.scenario().dt());
+        if let Some(pacer) = &mut self.m.pacer {
+            let next = pacer.end(stepped);
             let now = Instant::now();
             if next > now {
                 // Realtime pacing: the clock itself, not synchronisation.
                 std::thread::sleep(next - now);
-            } else {
-                self.m.late_ticks += 1;
             }
         }
         Ok(true)
@@ -331,12 +340,14 @@ impl<'r> Lockstep<'r> {
         let sensed = Instant::now();
         let entries = &self.entries;
         let robots = entries.len() as u32;
+        let epoch = u32::try_from(self.newest_epoch).unwrap_or(u32::MAX);
         self.ports.outbox.frames.send_with(
             entries.len(),
             |h| {
                 h.tick = tick as u64;
                 h.robots = robots;
                 h.lost = lost;
+                h.epoch = epoch;
             },
             |i| entries[i],
         )?;
@@ -410,6 +421,19 @@ impl<'r> Lockstep<'r> {
         self.m.faults = self.crew.into_faults();
         self.m.dead_nodes_swept = self.ports.sweeper.finish();
         Ok(self.m)
+    }
+}
+
+/// The realtime clock wakes on its due times within a few microseconds, not the default 50 µs
+/// of timer slack (a tenth of a 500 Hz period added to every sleep).
+fn realtime_timer_slack() {
+    const SLACK_NS: libc::c_ulong = 1_000;
+    // SAFETY: PR_SET_TIMERSLACK takes a value and touches no memory of ours.
+    if unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, SLACK_NS) } != 0 {
+        tracing::debug!(
+            error = %std::io::Error::last_os_error(),
+            "timer slack unchanged"
+        );
     }
 }
 
