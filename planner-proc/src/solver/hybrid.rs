@@ -14,8 +14,10 @@ use super::{Clock, Run, SolveOptions, WarmStart, fips};
 use crate::model::Problem;
 
 /// Shares of the limit (of what is left at each phase's start) with at most two uses per
-/// weapon: copy search, FIPS, then the copy search for the rest.
-const TWO_USES: [f64; 2] = [0.3, 0.55 / 0.7];
+/// weapon: copy search 60 %, FIPS 25 %, then the copy search for the rest. With its new walks
+/// the copy search leaves basins that it stayed in before, given the time: with 30 / 55 / 15 %
+/// 100×200×2 at 3 s stayed on S = 116.5615 with seed 2 (also with 50 / 35 / 15 %).
+const TWO_USES: [f64; 2] = [0.6, 0.25 / 0.4];
 /// With three or more uses: FIPS, then the copy search for the rest.
 const MORE_USES: [f64; 1] = [0.85];
 
@@ -53,7 +55,10 @@ pub(crate) fn run(
         // The last phase gets whatever is left.
         let phase_clock = shares.get(k).map_or(*clock, |&f| clock.shortened(f));
         let mut run = match phase {
-            Phase::Copies => copies::run(pb, weapons, opts, &seeded, &phase_clock, ub),
+            // New walks only where the copy search starts the sequence: at the end it polishes
+            // FIPS's answer (with walks there, μ = 3 ended worse: 100×200×3 seed 2 at 10 s
+            // 0.45 % instead of 0.14 %, generated 150×300×3 seed 2 1.48 % instead of 0.75 %).
+            Phase::Copies => copies::run(pb, weapons, opts, &seeded, &phase_clock, ub, k == 0),
             Phase::Fips => fips::run(pb, opts, &seeded, &phase_clock, ub),
         };
         trace.append(&mut run.trace);
@@ -70,7 +75,7 @@ pub(crate) fn run(
         }
     }
     let Some(mut run) = last else {
-        return copies::run(pb, weapons, opts, warm, clock, ub);
+        return copies::run(pb, weapons, opts, warm, clock, ub, true);
     };
     run.trace = trace;
     run.iterations = iterations;

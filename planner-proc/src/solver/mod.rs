@@ -220,7 +220,7 @@ pub fn solve_warm(
         Algorithm::Fips => match &weapons {
             Some(weapons) => match opts.copies {
                 CopySearch::Hybrid => hybrid::run(problem, weapons, opts, warm, &clock, ub.value),
-                _ => copies::run(problem, weapons, opts, warm, &clock, ub.value),
+                _ => copies::run(problem, weapons, opts, warm, &clock, ub.value, true),
             },
             None => fips::run(problem, opts, warm, &clock, ub.value),
         },

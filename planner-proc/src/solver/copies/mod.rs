@@ -28,7 +28,18 @@ use vlsn::Reoptimiser;
 const MAX_PAIRS: usize = 10_000;
 /// Targets beyond their current ones that each weapon of a reoptimised set may move to.
 const EXTRA_TARGETS: usize = 3;
-/// Kicks without a new best after which the search returns to the best.
+/// Kicks without a new best of the current walk after which a new walk starts from a strong
+/// perturbation of the best ([`Search::new_walk`]). Returning to the best was not enough:
+/// 100×200×2 with seed 2 stayed on S = 116.5615 for all of 700 kicks (3 s); 40 kicks
+/// reached the optimum sooner than 80 or 150 in the measurements (planner README).
+const NEW_WALK_AFTER: u64 = 40;
+/// Range of the share of the weapons a new walk lifts and puts back. Strong: lifting 10–30 %
+/// of them led back to 116.5615.
+const WALK_SHARE_MIN: f64 = 0.5;
+const WALK_SHARE_MAX: f64 = 1.0;
+/// Failed large assignment steps in a row that end a new walk's start.
+const WALK_POLISH_FAILS: u32 = 3;
+/// Kicks without a new best after which a search without walks returns to its best.
 const RESTART_AFTER: u64 = 200;
 /// Share of kicks followed by a weapon step (every copy of a random set of weapons matched).
 const WEAPON_STEP_SHARE: f64 = 0.3;
@@ -70,10 +81,27 @@ struct Search<'a> {
     reopt: Reoptimiser,
     dirty: Vec<bool>,
     eps: f64,
+    /// Kicks since the current walk's last new best.
     since_best: u64,
+    /// [`NEW_WALK_AFTER`], or `u64::MAX` without walks (a search that polishes another
+    /// solver's answer returns to its best after [`RESTART_AFTER`] kicks instead).
+    walk_after: u64,
 }
 
-impl Search<'_> {
+impl<'a> Search<'a> {
+    /// A search seeded with `seed` over the problem of `s`, with new walks or without.
+    fn new(weapons: &'a Weapons, seed: u64, s: &Shots<'_>, walks: bool) -> Self {
+        Self {
+            weapons,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            reopt: Reoptimiser::default(),
+            dirty: vec![true; s.m],
+            eps: epsilon(s),
+            since_best: 0,
+            walk_after: if walks { NEW_WALK_AFTER } else { u64::MAX },
+        }
+    }
+
     /// Grows a set of weapons from `seed` through shared targets: a member's target, then a
     /// weapon shooting at it, while the DP stays within its limits.
     fn grow_set(&mut self, s: &Shots<'_>, seed: usize, out: &mut Vec<usize>) {
@@ -205,6 +233,9 @@ impl Search<'_> {
         found: &mut dyn FnMut(u64, &Shots<'_>) -> bool,
     ) -> u64 {
         let mut prev = cur.clone();
+        // The best of the current walk; a new walk starts from a strong perturbation of the
+        // overall best when this one stalls.
+        let mut walk = cur.clone();
         let (mut iteration, mut last_improvement) = (0u64, 0u64);
         self.since_best = 0;
         while iteration < kicks && !clock.expired() {
@@ -214,25 +245,39 @@ impl Search<'_> {
             if iteration.is_multiple_of(64) {
                 cur.recompute();
             }
-            if cur.value < best.value - self.eps {
+            if cur.value < walk.value - self.eps {
                 cur.recompute();
-                best.copy_from(cur);
+                walk.copy_from(cur);
                 self.since_best = 0;
-                last_improvement = iteration;
-                if found(iteration, best) {
-                    break;
+                if cur.value < best.value - self.eps {
+                    best.copy_from(cur);
+                    last_improvement = iteration;
+                    if found(iteration, best) {
+                        break;
+                    }
                 }
             } else {
                 self.since_best += 1;
-                // Accept non-worsening kicks, now and then one a little worse; return to the
-                // best after a while without progress.
                 let slack = if self.rng.random_bool(0.1) {
                     1e-3 * best.value
                 } else {
                     0.0
                 };
-                if self.since_best.is_multiple_of(RESTART_AFTER) {
-                    cur.copy_from(best);
+                // Accept non-worsening kicks, now and then one a little worse; a new walk when
+                // this one stalls.
+                if self.since_best >= self.walk_after {
+                    self.new_walk(cur, best, clock);
+                    walk.copy_from(cur);
+                    self.since_best = 0;
+                    if cur.value < best.value - self.eps {
+                        best.copy_from(cur);
+                        last_improvement = iteration;
+                        if found(iteration, best) {
+                            break;
+                        }
+                    }
+                } else if self.since_best.is_multiple_of(RESTART_AFTER) {
+                    cur.copy_from(&walk);
                 } else if cur.value > prev.value + slack + self.eps {
                     cur.copy_from(&prev);
                 }
@@ -304,6 +349,39 @@ impl Search<'_> {
             moves::descend(s, &mut self.dirty, self.eps);
         }
         improved
+    }
+
+    /// A new walk: `cur` becomes `best` with every copy of a random share of the weapons
+    /// lifted and put back greedily with noise, then descended and matched.
+    fn new_walk<'p>(&mut self, cur: &mut Shots<'p>, best: &Shots<'p>, clock: &Clock) {
+        cur.copy_from(best);
+        let nw = cur.weapons();
+        let mut all: Vec<usize> = (0..nw).collect();
+        super::local::shuffle(&mut all, &mut self.rng);
+        let share = self.rng.random_range(WALK_SHARE_MIN..=WALK_SHARE_MAX);
+        all.truncate(((nw as f64 * share).ceil() as usize).clamp(1, nw));
+        for &w in &all {
+            for j in 0..cur.m {
+                while cur.count(w, j) > 0 {
+                    cur.remove(w, j);
+                    self.dirty[j] = true;
+                }
+            }
+        }
+        let noise = self.rng.random_range(0.0..0.5);
+        moves::place_free(cur, &all, noise, &mut self.rng, self.eps);
+        self.dirty.fill(true);
+        moves::descend(cur, &mut self.dirty, self.eps);
+        let mut fails = 0;
+        while fails < WALK_POLISH_FAILS && !clock.expired() {
+            let size = self.large_size(cur);
+            if self.assign_step(cur, size, &[]) {
+                fails = 0;
+            } else {
+                fails += 1;
+            }
+        }
+        cur.recompute();
     }
 
     /// One kick from `cur`: lift a few competing weapons, put them back greedily with noise,
@@ -381,7 +459,9 @@ fn start<'a>(pb: &'a crate::model::Problem, weapons: &Weapons, warm: &WarmStart)
 }
 
 /// Runs the copy search. `ub` (on `W`) lets it stop once the answer is proved optimal; the
-/// returned run carries the convex relaxation's bound.
+/// returned run carries the convex relaxation's bound. `walks`: start new walks when the
+/// search stalls (its own search); without, it stays around the best it has (the polish of
+/// another solver's answer at the end of the hybrid).
 pub(crate) fn run(
     pb: &crate::model::Problem,
     weapons: &Weapons,
@@ -389,17 +469,11 @@ pub(crate) fn run(
     warm: &WarmStart,
     clock: &Clock,
     ub: f64,
+    walks: bool,
 ) -> Run {
     let total = pb.total_weight();
     let mut cur = start(pb, weapons, warm);
-    let mut search = Search {
-        weapons,
-        rng: ChaCha8Rng::seed_from_u64(opts.seed),
-        reopt: Reoptimiser::default(),
-        dirty: vec![true; pb.goals()],
-        eps: epsilon(&cur),
-        since_best: 0,
-    };
+    let mut search = Search::new(weapons, opts.seed, &cur, walks);
     let mut trace = Vec::new();
     let record = |trace: &mut Vec<TracePoint>, iteration: u64, s: &Shots<'_>| {
         trace.push(TracePoint {

@@ -368,3 +368,49 @@ fn hybrid_is_deterministic_never_worse_than_greedy_and_its_trace_only_rises() {
         assert!((last - a.objective).abs() <= 1e-9 * pb.total_weight().max(1.0));
     }
 }
+
+/// Kicks from `start` with `seed`, with or without new walks; the best `S` found and whether
+/// the running sums stayed exact.
+fn ils_from(
+    weapons: &Weapons,
+    start: &Shots<'_>,
+    seed: u64,
+    kicks: u64,
+    walks: bool,
+) -> (f64, bool) {
+    let mut search = super::Search::new(weapons, seed, start, walks);
+    let mut cur = start.clone();
+    let mut best = start.clone();
+    let clock = solver::Clock::new(std::time::Instant::now(), None);
+    search.ils(&mut cur, &mut best, kicks, None, &clock, &mut |_, _| false);
+    let value = best.value;
+    best.recompute();
+    (value, close(value, best.value))
+}
+
+/// New walks leave basins where the iterated local search stalls: from the same polished
+/// start, seed and kick budget, the search without them stays on a value that it has not
+/// left for the second half of its kicks, and with them it ends lower on some instances.
+#[test]
+fn new_walks_leave_basins_where_kicks_stall() {
+    let mut lower = 0;
+    // Three of these twelve instances, when written (703 of 740 in all).
+    for seed in 0..12 {
+        let pb = tiny(20, 40, 2, 700 + seed);
+        let Some(weapons) = weapons_if_applicable(&pb) else {
+            continue;
+        };
+        let mut start = super::start(&pb, &weapons, &solver::WarmStart::default());
+        super::Search::new(&weapons, seed, &start, false).polish(&mut start);
+        let (half, _) = ils_from(&weapons, &start, seed, 60, false);
+        let (stalled, exact) = ils_from(&weapons, &start, seed, 120, false);
+        assert!(exact);
+        let (walked, exact) = ils_from(&weapons, &start, seed, 120, true);
+        assert!(exact, "a new walk left the sums inexact");
+        assert!(walked <= start.value + 1e-9);
+        if close(half, stalled) && walked < stalled * (1.0 - 1e-9) {
+            lower += 1;
+        }
+    }
+    assert!(lower > 0, "walks never ended below a stalled search");
+}
