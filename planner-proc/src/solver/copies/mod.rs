@@ -30,8 +30,9 @@ const MAX_PAIRS: usize = 10_000;
 const EXTRA_TARGETS: usize = 3;
 /// Kicks without a new best of the current walk after which a new walk starts from a strong
 /// perturbation of the best ([`Search::new_walk`]). Returning to the best was not enough:
-/// 100×200×2 with seed 2 stayed on S = 116.5615 for all of 700 kicks (3 s); 40 kicks
-/// reached the optimum sooner than 80 or 150 in the measurements (planner README).
+/// 100×200×2 with seed 2 stayed on S = 116.5615 for all of 700 kicks (3 s). Chosen, with
+/// [`WALK_SHARE_MIN`]..[`WALK_SHARE_MAX`], from a few 3 s runs of the copy search on that file
+/// (the settings tried are in the planner README); not tuned further.
 const NEW_WALK_AFTER: u64 = 40;
 /// Range of the share of the weapons a new walk lifts and puts back. Strong: lifting 10–30 %
 /// of them led back to 116.5615.

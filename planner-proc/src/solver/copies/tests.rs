@@ -394,9 +394,10 @@ fn ils_from(
 #[test]
 fn new_walks_leave_basins_where_kicks_stall() {
     let mut lower = 0;
-    // Three of these twelve instances, when written (703 of 740 in all).
-    for seed in 0..12 {
-        let pb = tiny(20, 40, 2, 700 + seed);
+    // Two of these four instances when written (720 and 723; 3 of 700..740), few to keep the
+    // debug build's test time short.
+    for seed in 20..24 {
+        let pb = tiny(14, 28, 2, 700 + seed);
         let Some(weapons) = weapons_if_applicable(&pb) else {
             continue;
         };
