@@ -232,7 +232,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
                         epoch = in_force,
                         "the assignment in force never arrived; acting on the one before"
                     );
-                    robots[0].given_up = in_force;
+                    robots[0].orders.given_up = in_force;
                     missing_assignments += 1;
                 }
                 Awaited::Terminate => {
@@ -317,7 +317,7 @@ fn take_assignments(
     assignments.drain(|view| {
         let h = view.header();
         let first = &robots[0];
-        if h.epoch <= first.epoch || first.pending.last().is_some_and(|p| p.epoch >= h.epoch) {
+        if first.orders.is_stale(h.epoch, first.epoch) {
             assignments.reject(Rejection::Stale {
                 field: "assignment.epoch",
             });
@@ -346,10 +346,7 @@ fn take_assignments(
             orders.push(goal);
         }
         for (robot, goal) in robots.iter_mut().zip(orders) {
-            if robot.pending.len() == MAX_PENDING {
-                robot.pending.remove(0);
-            }
-            robot.pending.push(Pending {
+            robot.orders.push(Pending {
                 epoch: h.epoch,
                 goal,
             });
@@ -451,19 +448,58 @@ struct Robot {
     goal: Option<GoalSpec>,
     /// A new goal's control latency, reported once with the next report.
     latency: Option<(u32, u64)>,
-    /// Assignments received and not yet in force, oldest first.
-    pending: Vec<Pending>,
-    /// The newest epoch a frame put in force that never arrived (waited for once only).
-    given_up: u64,
+    /// Assignments received and not yet in force.
+    orders: Orders,
     /// Under CBBA: the fire its bundle holds and where it is, decided this tick.
     cbba_target: Option<(u32, Point)>,
 }
 
 /// An assignment received for a later frame.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Pending {
     epoch: u64,
     goal: Option<GoalSpec>,
+}
+
+/// Assignments received and not yet in force, oldest first, and the newest epoch a frame put
+/// in force that never arrived (waited for once only).
+#[derive(Debug, Default)]
+struct Orders {
+    waiting: Vec<Pending>,
+    given_up: u64,
+}
+
+impl Orders {
+    /// The newest epoch received, given the one `held` in force.
+    fn newest(&self, held: u64) -> u64 {
+        self.waiting.last().map_or(held, |p| p.epoch.max(held))
+    }
+
+    /// True if an assignment of `epoch` is no newer than one already received.
+    fn is_stale(&self, epoch: u64, held: u64) -> bool {
+        epoch <= self.newest(held)
+    }
+
+    fn push(&mut self, order: Pending) {
+        if self.waiting.len() == MAX_PENDING {
+            self.waiting.remove(0);
+        }
+        self.waiting.push(order);
+    }
+
+    /// True if a frame that puts `epoch` in force finds it not received (and not given up).
+    fn lacks(&self, epoch: u64, held: u64) -> bool {
+        epoch > self.newest(held) && epoch > self.given_up
+    }
+
+    /// The newest waiting assignment a frame naming epoch `named` puts in force; the older
+    /// ones are superseded, the newer ones keep waiting.
+    fn take_named(&mut self, named: u64) -> Option<Pending> {
+        let k = self.waiting.iter().rposition(|p| p.epoch <= named)?;
+        let order = self.waiting[k];
+        self.waiting.drain(..=k);
+        Some(order)
+    }
 }
 
 /// Assignments a robot keeps while they wait for a frame to put them in force. Epochs come at
@@ -525,8 +561,7 @@ impl Robot {
             epoch: 0,
             goal: None,
             latency: None,
-            pending: Vec::new(),
-            given_up: 0,
+            orders: Orders::default(),
             cbba_target: None,
         }
     }
@@ -604,9 +639,7 @@ impl Robot {
     /// True if a frame putting `epoch` in force finds the robot without it (and it was not
     /// given up on already).
     fn lacks(&self, epoch: u64) -> bool {
-        epoch > self.epoch
-            && epoch > self.given_up
-            && self.pending.last().is_none_or(|p| p.epoch < epoch)
+        self.orders.lacks(epoch, self.epoch)
     }
 
     fn decide(
@@ -616,10 +649,7 @@ impl Robot {
         sense: &RobotSense,
     ) -> Result<RobotReport, RobotError> {
         self.last_tick = tick;
-        // The newest assignment the frame puts in force; older pending ones are superseded.
-        if let Some(k) = self.pending.iter().rposition(|p| p.epoch <= in_force) {
-            let p = self.pending[k];
-            self.pending.drain(..=k);
+        if let Some(p) = self.orders.take_named(in_force) {
             self.take_order(p.epoch, p.goal);
         }
         if tick.is_multiple_of(self.resources_every)
@@ -776,4 +806,61 @@ fn name_process(name: &str) {
     }
     // SAFETY: PR_SET_NAME reads a NUL-terminated string of at most 16 bytes from the pointer.
     unsafe { libc::prctl(libc::PR_SET_NAME, bytes.as_ptr() as libc::c_ulong, 0, 0, 0) };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn order(epoch: u64) -> Pending {
+        Pending { epoch, goal: None }
+    }
+
+    #[test]
+    fn an_assignment_waits_for_the_frame_that_names_it() {
+        let mut orders = Orders::default();
+        orders.push(order(3));
+        // Received before the frame that names it (a robot scheduled late sees both).
+        orders.push(order(4));
+        assert_eq!(orders.take_named(2), None, "frame names the epoch before");
+        assert_eq!(
+            orders.take_named(3),
+            Some(order(3)),
+            "4 must not overwrite 3"
+        );
+        assert_eq!(orders.take_named(3), None);
+        assert_eq!(orders.take_named(4), Some(order(4)));
+        // A frame naming a newer epoch than any received takes the newest one received.
+        orders.push(order(5));
+        orders.push(order(6));
+        assert_eq!(orders.take_named(9), Some(order(6)));
+        assert!(orders.waiting.is_empty());
+    }
+
+    #[test]
+    fn a_frame_naming_an_epoch_not_yet_received_is_waited_for_once() {
+        let mut orders = Orders::default();
+        assert!(!orders.lacks(0, 0), "no assignment yet in force");
+        assert!(orders.lacks(1, 0), "epoch 1 still on its way");
+        orders.push(order(1));
+        assert!(!orders.lacks(1, 0));
+        assert!(!orders.lacks(1, 1), "held");
+        assert!(orders.lacks(2, 1));
+        orders.given_up = 2;
+        assert!(!orders.lacks(2, 1), "given up on: not waited for again");
+        assert!(orders.lacks(3, 1));
+        assert!(orders.is_stale(1, 1) && orders.is_stale(0, 1));
+        assert!(!orders.is_stale(2, 1));
+    }
+
+    #[test]
+    fn waiting_assignments_are_bounded_and_the_oldest_go() {
+        let mut orders = Orders::default();
+        for epoch in 1..=(MAX_PENDING as u64 + 3) {
+            orders.push(order(epoch));
+        }
+        assert_eq!(orders.waiting.len(), MAX_PENDING);
+        assert_eq!(orders.waiting[0].epoch, 4);
+        assert_eq!(orders.take_named(3), None);
+    }
 }
