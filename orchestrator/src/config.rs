@@ -160,6 +160,9 @@ pub struct RunConfig {
     pub live: Option<SocketAddr>,
     /// How the robots run CBBA (with `--planner cbba`).
     pub cbba: CbbaOptions,
+    /// The planner writes each problem it solves into this directory (`run
+    /// --planner-problems`), for offline replay and profiling.
+    pub planner_problems: Option<PathBuf>,
 }
 
 /// Robots one process may host (`--robots-per-process`).

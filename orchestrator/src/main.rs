@@ -202,6 +202,7 @@ impl ProcessArgs {
                 comm_range: self.comm_range,
                 learning: self.cbba_learning,
             },
+            planner_problems: None,
         })
     }
 }
@@ -262,6 +263,12 @@ struct RunArgs {
     /// 127.0.0.1:8765; port 0: any free port].
     #[arg(long, value_name = "ADDR", num_args = 0..=1)]
     live: Option<Option<std::net::SocketAddr>>,
+    /// The planner writes each problem it solves into DIR as a JSON instance
+    /// (`epoch-NNNNNN.json`, solved with the scenario's seed + epoch), for replay and
+    /// profiling with `planner-proc solve --instance`. The files are written after each answer
+    /// is sent; at 10 000 robots they take a few MiB each.
+    #[arg(long, value_name = "DIR")]
+    planner_problems: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -578,6 +585,17 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         std::net::TcpListener::bind(addr)
             .map_err(|e| bad(format!("--live {addr}: cannot listen there: {e}")))?;
     }
+    let planner_problems = match args.planner_problems {
+        Some(dir) => {
+            prepare_dir(&dir, "--planner-problems")?;
+            // The planner runs in its own directory: it gets the path whole.
+            Some(
+                std::path::absolute(&dir)
+                    .with_context(|| format!("--planner-problems {}", dir.display()))?,
+            )
+        }
+        None => None,
+    };
     let config = RunConfig {
         clock: args.clock,
         planner: args.planner,
@@ -586,6 +604,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         remote,
         record,
         live,
+        planner_problems,
         ..args.process.config(scenario, out_dir.clone())?
     };
     prepare_dir(&out_dir, "--out")?;

@@ -268,6 +268,7 @@ pub fn config_from_metadata(
         record: None,
         live: None,
         cbba,
+        planner_problems: None,
     })
 }
 
@@ -339,6 +340,7 @@ mod tests {
                 comm_range: Some(25.0),
                 learning: CbbaLearning::Kind,
             },
+            planner_problems: None,
         };
         let meta = metadata(&config);
         assert_eq!(meta["seed"], "99");

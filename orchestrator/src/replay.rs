@@ -461,6 +461,7 @@ pub fn open_loop(rec: &Recording, policy: Policy, out: &Path) -> Result<Outcome,
             time_cap_ms: 0,
             memory_file: None,
             orphan_check_s: 2.0,
+            problem_dir: None,
             bus: BusConfig {
                 prefix: String::new(),
                 root: PathBuf::new(),

@@ -125,6 +125,14 @@ pub struct SolveArgs {
     /// Maximum PSO iterations.
     #[arg(long, default_value_t = u64::MAX)]
     pub max_iterations: u64,
+    /// Stop after this many PSO iterations without improvement [default: never].
+    #[arg(long)]
+    pub stall_iterations: Option<u64>,
+    /// No time limit (`--time-limit-ms` is ignored): the solve stops on its iterations only,
+    /// as the in-loop planner's does in a lockstep run, so the answer does not depend on the
+    /// machine's load.
+    #[arg(long)]
+    pub no_time_limit: bool,
     /// The time limit counts this thread's CPU time instead of wall time (for measurements on
     /// a shared machine).
     #[arg(long)]
@@ -239,8 +247,9 @@ fn solve_cmd(args: &SolveArgs) -> anyhow::Result<()> {
     let opts = SolveOptions {
         algorithm: args.algorithm.into(),
         seed: args.seed,
-        time_limit: Some(Duration::from_millis(args.time_limit_ms)),
+        time_limit: (!args.no_time_limit).then(|| Duration::from_millis(args.time_limit_ms)),
         max_iterations: args.max_iterations,
+        stall_iterations: args.stall_iterations.map(|s| s.max(1)),
         cpu_time: args.cpu_time,
         copies: args.copy_search.into(),
         ..SolveOptions::default()

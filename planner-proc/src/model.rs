@@ -7,6 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use std::sync::OnceLock;
 
 /// Robot index meaning "idle" inside compact assignment vectors.
 pub(crate) const IDLE: u32 = u32::MAX;
@@ -107,6 +108,21 @@ pub struct Problem {
     /// Per robot: goals with finite cost and `e_ij > 0`, the only useful ones.
     candidates: Vec<Vec<u32>>,
     has_capacity: bool,
+    /// Orders of the robots per goal that the solver derives from the problem alone.
+    pub(crate) orders: DerivedOrders,
+}
+
+/// Robot orders per goal that depend on the problem only, built on first use and kept with it:
+/// every repaired particle's refill used to sort them anew (a quarter of a 10 000-robot solve).
+/// Slot `k` belongs to the refill ranking `k` (see `solver::greedy`).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct DerivedOrders(pub(crate) [OnceLock<Vec<Vec<u32>>>; 2]);
+
+/// A cache of what the problem determines: never part of the problem's identity.
+impl PartialEq for DerivedOrders {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 fn check_ids(ids: Option<Vec<u32>>, len: usize, field: &str) -> Result<Vec<u32>, ModelError> {
@@ -257,6 +273,7 @@ impl Problem {
             we,
             candidates,
             has_capacity,
+            orders: DerivedOrders::default(),
         })
     }
 
@@ -315,6 +332,10 @@ impl Problem {
     /// Goals robot `i` can usefully take (eligible, `e_ij > 0`, capacity > 0).
     pub fn candidates(&self, i: usize) -> &[u32] {
         &self.candidates[i]
+    }
+    /// `ln(1 - e_ij)` as the evaluator uses it.
+    pub(crate) fn log_q(&self, i: usize, j: usize) -> f64 {
+        self.log_q[i * self.m + j]
     }
     pub(crate) fn cost_row(&self, i: usize) -> &[f64] {
         &self.cost[i * self.m..(i + 1) * self.m]
@@ -549,6 +570,18 @@ impl<'a> Evaluator<'a> {
     /// construction).
     pub fn feasible(&self) -> bool {
         self.budget_allows(0.0) && (0..self.pb.m).all(|j| self.count[j] <= self.pb.capacity[j])
+    }
+
+    /// Saturating: assigned robots on goal `j` with `e_ij == 1`.
+    pub(crate) fn kills(&self, j: usize) -> u32 {
+        self.kills[j]
+    }
+
+    /// Saturating, no kills on goal `j`: its survival if robot `i` (on it) left, computed as
+    /// [`Self::loss_of_leaving`] computes it.
+    #[inline]
+    pub(crate) fn survival_without(&self, i: usize, j: usize) -> f64 {
+        (self.acc[j] - self.pb.log_q(i, j)).exp()
     }
 
     /// Value that goal `j` loses if robot `i` (on it) leaves.

@@ -66,6 +66,12 @@ pub struct PlannerArgs {
     /// Leave if no message arrives for this long while the orchestrator is gone, seconds.
     #[arg(long, default_value_t = 2.0)]
     pub orphan_check_s: f64,
+    /// Write each problem solved into this directory as a JSON instance
+    /// (`epoch-NNNNNN.json`, solved with seed `--seed` + epoch), so that the run's solves can
+    /// be replayed and profiled offline with `planner-proc solve --instance`. Written after
+    /// the answer is sent, so the lockstep does not wait for it.
+    #[arg(long, value_name = "DIR")]
+    pub problem_dir: Option<PathBuf>,
     /// The run's bus.
     #[command(flatten)]
     pub bus: BusConfig,
@@ -91,6 +97,22 @@ pub enum PlannerError {
     /// The orchestrator died; the planner left.
     #[error("the orchestrator is gone")]
     Orphaned,
+    /// The problem directory cannot be written.
+    #[error("--problem-dir {path}: {source}")]
+    ProblemDir {
+        /// The directory.
+        path: PathBuf,
+        /// Why.
+        source: bus::user_files::OutputError,
+    },
+    /// A problem could not be written.
+    #[error("cannot write the problem to {path}: {source}")]
+    WriteProblem {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: bus::run_files::RunFileError,
+    },
 }
 
 /// A problem received from the bus, converted for the library.
@@ -316,6 +338,12 @@ pub fn run(args: &PlannerArgs) -> Result<Ending, PlannerError> {
         _ => None,
     };
     let mut planner = Planner::new(args, memory)?;
+    if let Some(dir) = &args.problem_dir {
+        bus::user_files::prepare_dir(dir).map_err(|source| PlannerError::ProblemDir {
+            path: dir.clone(),
+            source,
+        })?;
+    }
     let bus = Bus::join(&args.bus, "planner")?;
     let problems = bus.slice_subscriber::<ProblemTopic>()?;
     let frames = bus.slice_subscriber::<FrameTopic>()?;
@@ -430,7 +458,18 @@ pub fn run(args: &PlannerArgs) -> Result<Ending, PlannerError> {
         if let (Some(path), Some(memory)) = (&args.memory_file, planner.memory()) {
             save_memory(path, memory)?;
         }
+        if let Some(dir) = &args.problem_dir {
+            save_problem(dir, header.epoch, &received.problem)?;
+        }
     }
+}
+
+/// Writes `problem` as the JSON instance `DIR/epoch-NNNNNN.json`.
+fn save_problem(dir: &std::path::Path, epoch: u64, problem: &Problem) -> Result<(), PlannerError> {
+    let path = dir.join(format!("epoch-{epoch:06}.json"));
+    let text = crate::instance::to_json(problem).to_string();
+    bus::run_files::write(&path, text.as_bytes())
+        .map_err(|source| PlannerError::WriteProblem { path, source })
 }
 
 /// Writes the memory atomically (a new 0600 file renamed into place), so a restart never
@@ -517,6 +556,7 @@ mod tests {
             time_cap_ms: 1000,
             memory_file: None,
             orphan_check_s: 1.0,
+            problem_dir: None,
             bus,
         };
         let mut planner = Planner::new(&args, None).unwrap();

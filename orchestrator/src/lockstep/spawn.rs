@@ -215,6 +215,9 @@ fn planner_args(config: &RunConfig, run_dir: &Path) -> Vec<OsString> {
     if config.clock == ClockMode::Lockstep {
         args.extend(["--time-cap-ms".into(), "0".into()]);
     }
+    if let Some(dir) = &config.planner_problems {
+        args.extend(["--problem-dir".into(), dir.into()]);
+    }
     args
 }
 

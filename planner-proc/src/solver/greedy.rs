@@ -167,25 +167,40 @@ fn static_key(pb: &Problem, i: usize, j: usize, rank: Rank) -> (bool, f64) {
     }
 }
 
-/// [`fill`] with one heap entry per goal: its best idle robot that still fits.
+/// Per goal, the robots that have it as a candidate, best first by [`static_key`] (ties by
+/// robot index): a total order, so the idle robots keep in it the order a sort of them alone
+/// would give. Built once per problem and ranking.
+fn goal_orders(pb: &Problem, rank: Rank) -> &[Vec<u32>] {
+    let slot = match rank {
+        Rank::Gain => 0,
+        Rank::Ratio => 1,
+    };
+    pb.orders.0[slot].get_or_init(|| {
+        let mut lists: Vec<Vec<(bool, f64, u32)>> = vec![Vec::new(); pb.goals()];
+        for i in 0..pb.robots() {
+            for &j in pb.candidates(i) {
+                let (free, key) = static_key(pb, i, j as usize, rank);
+                lists[j as usize].push((free, key, i as u32));
+            }
+        }
+        lists
+            .into_iter()
+            .map(|mut list| {
+                list.sort_unstable_by(|a, b| {
+                    b.0.cmp(&a.0).then(b.1.total_cmp(&a.1)).then(a.2.cmp(&b.2))
+                });
+                list.into_iter().map(|(_, _, i)| i).collect()
+            })
+            .collect()
+    })
+}
+
+/// [`fill`] with one heap entry per goal: its best idle robot that still fits. Robots already
+/// assigned stay in the goals' orders and are skipped like those assigned during the fill.
 fn fill_by_goal(ev: &mut Evaluator<'_>, rank: Rank) -> u64 {
     let pb = ev.problem();
     let m = pb.goals();
-    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); m];
-    for i in 0..pb.robots() {
-        if ev.goal_of(i).is_none() {
-            for &j in pb.candidates(i) {
-                lists[j as usize].push(i as u32);
-            }
-        }
-    }
-    for (j, list) in lists.iter_mut().enumerate() {
-        list.sort_by(|&a, &b| {
-            let (fa, ka) = static_key(pb, a as usize, j, rank);
-            let (fb, kb) = static_key(pb, b as usize, j, rank);
-            fb.cmp(&fa).then(kb.total_cmp(&ka)).then(a.cmp(&b))
-        });
-    }
+    let lists = goal_orders(pb, rank);
     let mut pos = vec![0usize; m];
     let mut stamps = vec![0u32; m];
     // The goal's best remaining robot, skipping assigned ones and those the budget no longer

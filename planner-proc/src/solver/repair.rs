@@ -3,7 +3,7 @@
 //! dropping robots can only lower the cost, and the refill adds only what fits.
 
 use super::greedy::{self, Rank};
-use crate::model::Evaluator;
+use crate::model::{Evaluator, ObjectiveKind};
 use std::cmp::{Ordering, Reverse};
 use std::collections::BinaryHeap;
 
@@ -25,6 +25,142 @@ impl Ord for Drop {
             .total_cmp(&other.ratio)
             .then(self.robot.cmp(&other.robot))
     }
+}
+
+/// Goals with more robots than this are trimmed through their leave order ([`trim_ordered`]);
+/// smaller ones by scanning all their robots for each removal.
+const ORDERED_TRIM_FROM: usize = 32;
+
+/// Live robots the ordered trim looks at for one removal before it scans them all instead
+/// (many equal losses, where the order cannot tell which position comes first).
+const ORDERED_SCAN_LIMIT: usize = 32;
+
+/// Position in `robots` of the robot with the least loss of leaving goal `j` (the first such
+/// position on ties).
+fn least_loss_by_scan(ev: &Evaluator<'_>, j: usize, robots: &[usize]) -> Option<usize> {
+    robots
+        .iter()
+        .enumerate()
+        .map(|(pos, &i)| (pos, ev.loss_of_leaving(i, j)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(pos, _)| pos)
+}
+
+/// Drops robots from goal `j` down to its capacity, each time the one whose leaving loses the
+/// least (first in `robots` on ties). Quadratic in the goal's robots.
+fn trim_by_scan(ev: &mut Evaluator<'_>, j: usize, robots: &mut Vec<usize>) -> u64 {
+    let mut changed = 0;
+    while ev.count(j) > ev.problem().capacity(j) {
+        let Some(pos) = least_loss_by_scan(ev, j, robots) else {
+            break;
+        };
+        let i = robots.swap_remove(pos);
+        ev.apply_move(i, None);
+        changed += 1;
+    }
+    changed
+}
+
+/// Marks a robot that left in the position table of [`trim_ordered`].
+const LEFT: u32 = u32::MAX;
+
+/// [`trim_by_scan`]'s removals, in the same order, without scanning every robot each time.
+///
+/// A robot's loss of leaving is monotone in a key of its own: `-ln(1 - e_ij)` (saturating,
+/// `w (exp(acc - ln(1 - e)) - S)`, with no certain robot on the goal) or `e_ij` (additive,
+/// `w (min(1, acc) - clamp(acc - e, 0, 1))`, whose rounded steps are each monotone). So the
+/// least loss is at the front of the robots sorted by that key, and the scan of that order can
+/// stop at the first robot whose loss is provably above the best seen: every later robot's is
+/// too. Saturating losses pass through `exp`, which is monotone only up to rounding, so there
+/// the proof asks for a survival above the best's by a relative 1e-12, far beyond `exp`'s
+/// error. Ties are broken by the position in `robots`, which is kept as `swap_remove` moves
+/// it. When the proof does not come within [`ORDERED_SCAN_LIMIT`] robots (equal losses, a
+/// certain robot on the goal) the removal falls back to the full scan.
+fn trim_ordered(
+    ev: &mut Evaluator<'_>,
+    j: usize,
+    robots: &mut Vec<usize>,
+    slots: &mut Vec<u32>,
+) -> u64 {
+    let pb = ev.problem();
+    let saturating = pb.objective_kind() == ObjectiveKind::Saturating;
+    let key = |i: usize| {
+        if saturating {
+            -pb.log_q(i, j)
+        } else {
+            pb.e(i, j)
+        }
+    };
+    let mut order: Vec<(f64, usize)> = robots.iter().map(|&i| (key(i), i)).collect();
+    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    slots.resize(pb.robots(), LEFT);
+    for (pos, &i) in robots.iter().enumerate() {
+        slots[i] = pos as u32;
+    }
+    let mut head = 0;
+    let mut changed = 0;
+    while ev.count(j) > pb.capacity(j) {
+        while order.get(head).is_some_and(|&(_, i)| slots[i] == LEFT) {
+            head += 1;
+        }
+        let monotone = !saturating || ev.kills(j) == 0;
+        // (loss, position, survival without it) of the best robot so far.
+        let mut best: Option<(f64, usize, f64)> = None;
+        let mut proved = false;
+        let mut looked = 0;
+        if monotone {
+            for &(_, i) in &order[head..] {
+                let pos = slots[i];
+                if pos == LEFT {
+                    continue;
+                }
+                looked += 1;
+                if looked > ORDERED_SCAN_LIMIT {
+                    break;
+                }
+                let pos = pos as usize;
+                let loss = ev.loss_of_leaving(i, j);
+                let without = if saturating {
+                    ev.survival_without(i, j)
+                } else {
+                    0.0
+                };
+                if let Some((best_loss, best_pos, best_without)) = best {
+                    let above = loss.total_cmp(&best_loss) == Ordering::Greater
+                        && (!saturating || without > best_without * (1.0 + 1e-12));
+                    if above {
+                        proved = true;
+                        break;
+                    }
+                    if loss.total_cmp(&best_loss).then(pos.cmp(&best_pos)) == Ordering::Less {
+                        best = Some((loss, pos, without));
+                    }
+                } else {
+                    best = Some((loss, pos, without));
+                }
+            }
+            // Every live robot looked at: the best is the scan's.
+            proved |= looked <= ORDERED_SCAN_LIMIT;
+        }
+        let pos = match best {
+            Some((_, pos, _)) if proved => Some(pos),
+            _ => least_loss_by_scan(ev, j, robots),
+        };
+        let Some(pos) = pos else {
+            break;
+        };
+        let i = robots.swap_remove(pos);
+        slots[i] = LEFT;
+        if let Some(&moved) = robots.get(pos) {
+            slots[moved] = pos as u32;
+        }
+        ev.apply_move(i, None);
+        changed += 1;
+    }
+    for &i in robots.iter() {
+        slots[i] = LEFT;
+    }
+    changed
 }
 
 /// The ranking the refill uses for this problem.
@@ -54,20 +190,16 @@ pub(crate) fn repair_with(ev: &mut Evaluator<'_>, rank: Rank) -> u64 {
                 on_goal[j].push(i);
             }
         }
+        let mut slots = Vec::new();
         for (j, robots) in on_goal.iter_mut().enumerate() {
-            while ev.count(j) > pb.capacity(j) {
-                let Some((pos, _)) = robots
-                    .iter()
-                    .enumerate()
-                    .map(|(pos, &i)| (pos, ev.loss_of_leaving(i, j)))
-                    .min_by(|a, b| a.1.total_cmp(&b.1))
-                else {
-                    break;
-                };
-                let i = robots.swap_remove(pos);
-                ev.apply_move(i, None);
-                changed += 1;
+            if ev.count(j) <= pb.capacity(j) {
+                continue;
             }
+            changed += if robots.len() > ORDERED_TRIM_FROM {
+                trim_ordered(ev, j, robots, &mut slots)
+            } else {
+                trim_by_scan(ev, j, robots)
+            };
         }
     }
     if !ev.budget_allows(0.0) {
