@@ -248,12 +248,37 @@ fn slot_bound(pb: &Problem, iterations: u32, target: f64, deadline: Option<Insta
             w * e
         }
     };
+    // The slot values of each candidate pair, computed once rather than in every iteration
+    // (`powi` was a fifth of a 10 000-robot solve): (goal, cost, value per slot) by robot.
+    let mut starts = Vec::with_capacity(n + 1);
+    let mut pairs: Vec<(u32, f64, [f64; SLOTS])> = Vec::new();
+    for i in 0..n {
+        starts.push(pairs.len());
+        for &j in pb.candidates(i) {
+            let ju = j as usize;
+            pairs.push((j, pb.cost(i, ju), std::array::from_fn(|k| value(i, ju, k))));
+        }
+    }
+    starts.push(pairs.len());
     let mut price = vec![[0.0f64; SLOTS]; m];
     let mut lambda = 0.0f64;
     let budget = pb.budget();
     let mut best = f64::INFINITY;
     let mut step_scale = 1.0;
     let mut since_best = 0;
+    // Per goal and slot, (value, robot) of the robots that have the goal, best first.
+    let mut by_value: Vec<[Vec<(f64, u32)>; SLOTS]> = vec![Default::default(); m];
+    for i in 0..n {
+        for &(j, _, values) in &pairs[starts[i]..starts[i + 1]] {
+            for (k, &v) in values.iter().enumerate() {
+                by_value[j as usize][k].push((v, i as u32));
+            }
+        }
+    }
+    for ranked in by_value.iter_mut().flatten() {
+        ranked.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    }
+    let mut contenders: Vec<u32> = Vec::new();
     let mut count = vec![[0.0f64; SLOTS]; m];
     for it in 0..iterations {
         if it > 0 && deadline.is_some_and(|d| Instant::now() >= d) {
@@ -271,16 +296,42 @@ fn slot_bound(pb: &Problem, iterations: u32, target: f64, deadline: Option<Insta
             }
         }
         let mut spent = 0.0;
-        for i in 0..n {
+        // Only robots with some slot value above its price can pick (costs and the budget
+        // price are never negative): per slot a prefix of its robots by value. Few robots pick
+        // once the prices have risen, so the others are not looked at; those that can are
+        // taken in index order, as the full loop would, so the sums come out the same.
+        contenders.clear();
+        for (j, slots_of_goal) in by_value.iter().enumerate() {
+            for (k, ranked) in slots_of_goal.iter().enumerate() {
+                if slot_cap[j][k] <= 0.0 {
+                    continue;
+                }
+                let above = ranked.partition_point(|&(v, _)| v > price[j][k]);
+                contenders.extend(ranked[..above].iter().map(|&(_, i)| i));
+                if contenders.len() > n {
+                    break;
+                }
+            }
+        }
+        let everyone = contenders.len() > n / 4;
+        if !everyone {
+            contenders.sort_unstable();
+            contenders.dedup();
+        }
+        let robots: &mut dyn Iterator<Item = usize> = if everyone {
+            &mut (0..n)
+        } else {
+            &mut contenders.iter().map(|&i| i as usize)
+        };
+        for i in robots {
             let mut pick: Option<(f64, usize, usize)> = None;
-            for &j in pb.candidates(i) {
+            for &(j, c, ref values) in &pairs[starts[i]..starts[i + 1]] {
                 let j = j as usize;
-                let c = pb.cost(i, j);
                 for k in 0..SLOTS {
                     if slot_cap[j][k] <= 0.0 {
                         continue;
                     }
-                    let v = value(i, j, k) - price[j][k] - lambda * c;
+                    let v = values[k] - price[j][k] - lambda * c;
                     if v > 0.0 && pick.is_none_or(|p| v > p.0) {
                         pick = Some((v, j, k));
                     }

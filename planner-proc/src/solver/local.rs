@@ -6,7 +6,7 @@
 use super::Clock;
 use super::greedy::Rank;
 use super::repair;
-use crate::model::Evaluator;
+use crate::model::{Evaluator, IDLE};
 use pathfinding::kuhn_munkres::{Weights, kuhn_munkres};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
@@ -68,23 +68,43 @@ pub(crate) fn descend(ev: &mut Evaluator<'_>, clock: &Clock) -> bool {
         if improved {
             continue;
         }
+        // First-improvement swaps, robot by robot in index order. An idle robot can only
+        // swap with an assigned one, so it looks at those alone (a sorted list kept through
+        // the swaps) instead of at every robot after it.
+        let mut assigned: Vec<usize> = (0..n).filter(|&k| ev.raw(k) != IDLE).collect();
+        let improves = |ev: &Evaluator<'_>, i: usize, k: usize| {
+            swap_may_improve(ev, i, k) && ev.delta_swap(i, k) > eps && ev.swap_feasible(i, k)
+        };
         for i in 0..n {
             if i % 64 == 0 && clock.expired() {
                 ev.recompute();
                 return ev.value() > start_value + eps;
             }
             let ai = ev.raw(i);
-            for k in i + 1..n {
-                let ak = ev.raw(k);
-                if ai == ak {
-                    continue;
-                }
-                let delta = ev.delta_swap(i, k);
-                if delta > eps && ev.swap_feasible(i, k) {
-                    ev.apply_swap(i, k);
-                    improved = true;
-                    break;
-                }
+            let partner = if ai == IDLE {
+                let from = assigned.partition_point(|&k| k <= i);
+                assigned[from..]
+                    .iter()
+                    .copied()
+                    .find(|&k| improves(ev, i, k))
+            } else {
+                (i + 1..n).find(|&k| ev.raw(k) != ai && improves(ev, i, k))
+            };
+            let Some(k) = partner else { continue };
+            let ak = ev.raw(k);
+            ev.apply_swap(i, k);
+            improved = true;
+            // One of the two was idle: the other one is now.
+            let (now_idle, now_assigned) = match (ai == IDLE, ak == IDLE) {
+                (true, _) => (k, i),
+                (_, true) => (i, k),
+                _ => continue,
+            };
+            if let Ok(at) = assigned.binary_search(&now_idle) {
+                assigned.remove(at);
+            }
+            if let Err(at) = assigned.binary_search(&now_assigned) {
+                assigned.insert(at, now_assigned);
             }
         }
         if !improved && pb.budget().is_some() {
@@ -96,6 +116,26 @@ pub(crate) fn descend(ev: &mut Evaluator<'_>, clock: &Clock) -> bool {
     }
     ev.recompute();
     ev.value() > start_value + eps
+}
+
+/// Below this difference of effects a swap is evaluated (rounding could decide it); above it
+/// the robot with the smaller effect joining cannot raise `W` by more than the descent's
+/// epsilon.
+const SWAP_EFFECT_MARGIN: f64 = 1e-9;
+
+/// False when swapping `i` and `k`, one of them idle, provably does not improve `W` by more
+/// than [`epsilon`]: the idle robot would replace the assigned one on its goal with a smaller
+/// effect (both objectives rise with the effect). Swaps of two assigned robots always pass.
+#[inline]
+fn swap_may_improve(ev: &Evaluator<'_>, i: usize, k: usize) -> bool {
+    let pb = ev.problem();
+    let (ai, ak) = (ev.raw(i), ev.raw(k));
+    let (joining, leaving, goal) = match (ai == IDLE, ak == IDLE) {
+        (true, false) => (i, k, ak as usize),
+        (false, true) => (k, i, ai as usize),
+        _ => return true,
+    };
+    pb.e(joining, goal) + SWAP_EFFECT_MARGIN >= pb.e(leaving, goal)
 }
 
 /// Budget exchange: an assigned robot leaves and an idle robot takes the best goal that the
