@@ -293,15 +293,19 @@ impl<'a> Swarm<'a> {
         // Take p's position out; its neighbours (never p itself) stay readable.
         let mut x = std::mem::take(&mut self.particles[p].x);
         let mut v = std::mem::take(&mut self.particles[p].v);
-        for d in 0..self.layout.dim {
-            let xd = x[d];
+        let dim = self.layout.dim;
+        // The neighbours' bests as slices, looked up once per flight rather than per key.
+        let bests: Vec<&[f64]> = hood
+            .iter()
+            .map(|&k| &self.particles[k].best_x[..dim])
+            .collect();
+        for (d, (xd, vd)) in x[..dim].iter_mut().zip(&mut v[..dim]).enumerate() {
             let mut pull = 0.0;
-            for &k in hood {
-                pull += rng.random::<f64>() * coef * (self.particles[k].best_x[d] - xd);
+            for best in &bests {
+                pull += rng.random::<f64>() * coef * (best[d] - *xd);
             }
-            let vd = (CHI * (v[d] + pull)).clamp(-VMAX, VMAX);
-            v[d] = vd;
-            x[d] = xd + vd;
+            *vd = (CHI * (*vd + pull)).clamp(-VMAX, VMAX);
+            *xd += *vd;
         }
         self.layout.decode(self.pb, &x, &mut self.decoded);
         let part = &mut self.particles[p];
