@@ -221,6 +221,17 @@ const SLOTS: usize = 3;
 /// any number of robots, under the budget. Its Lagrangian dual (slot prices `π`, budget price
 /// `λ`) is minimised by subgradient steps; every dual value is a valid bound.
 fn slot_bound(pb: &Problem, iterations: u32, target: f64, deadline: Option<Instant>) -> f64 {
+    slot_bound_with(pb, iterations, target, deadline, true)
+}
+
+/// [`slot_bound`]; `prune = false` looks at every robot in every iteration (the tests' check).
+fn slot_bound_with(
+    pb: &Problem,
+    iterations: u32,
+    target: f64,
+    deadline: Option<Instant>,
+    prune: bool,
+) -> f64 {
     let (n, m) = (pb.robots(), pb.goals());
     let sat = pb.objective_kind() == ObjectiveKind::Saturating;
     // Slot capacities per goal: SLOTS-1 single slots, then the rest (or fewer under capacity).
@@ -313,7 +324,7 @@ fn slot_bound(pb: &Problem, iterations: u32, target: f64, deadline: Option<Insta
                 }
             }
         }
-        let everyone = contenders.len() > n / 4;
+        let everyone = !prune || contenders.len() > n / 4;
         if !everyone {
             contenders.sort_unstable();
             contenders.dedup();
@@ -546,5 +557,27 @@ pub fn upper_bound(pb: &Problem, fw_iterations: u32, deadline: Option<Instant>) 
     Bound {
         value: best * (1.0 + 1e-12) + 1e-12,
         iterations,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::solver::local::tests::crowded_problem;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_pruned_slot_bound_is_the_full_one() {
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        for _ in 0..200 {
+            let pb = crowded_problem(&mut rng);
+            let target = crate::solver::greedy::best_greedy(&pb).0.value();
+            let iterations = rng.random_range(1..120);
+            let pruned = slot_bound_with(&pb, iterations, target, None, true);
+            let full = slot_bound_with(&pb, iterations, target, None, false);
+            assert_eq!(pruned.to_bits(), full.to_bits());
+        }
     }
 }

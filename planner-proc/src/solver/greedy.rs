@@ -297,3 +297,45 @@ pub(crate) fn best_greedy(pb: &Problem) -> (Evaluator<'_>, u64) {
 pub fn greedy(problem: &Problem) -> Vec<Option<usize>> {
     best_greedy(problem).0.assignment()
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::solver::local::tests::{crowded_problem, random_assignment};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn a_goal_order_keeps_the_idle_robots_in_their_sorted_order() {
+        let mut rng = ChaCha8Rng::seed_from_u64(29);
+        for _ in 0..200 {
+            let pb = crowded_problem(&mut rng);
+            let assign = random_assignment(&pb, rng.random_range(0.2..1.0), &mut rng);
+            let ev = Evaluator::from_assignment(&pb, &assign);
+            for rank in [Rank::Gain, Rank::Ratio] {
+                let orders = goal_orders(&pb, rank);
+                for (j, order) in orders.iter().enumerate() {
+                    let mut sorted: Vec<u32> = (0..pb.robots() as u32)
+                        .filter(|&i| {
+                            ev.goal_of(i as usize).is_none()
+                                && pb.candidates(i as usize).contains(&(j as u32))
+                        })
+                        .collect();
+                    // The sort the refill made of its idle robots before the orders were kept.
+                    sorted.sort_by(|&a, &b| {
+                        let (fa, ka) = static_key(&pb, a as usize, j, rank);
+                        let (fb, kb) = static_key(&pb, b as usize, j, rank);
+                        fb.cmp(&fa).then(kb.total_cmp(&ka)).then(a.cmp(&b))
+                    });
+                    let kept: Vec<u32> = order
+                        .iter()
+                        .copied()
+                        .filter(|&i| ev.goal_of(i as usize).is_none())
+                        .collect();
+                    assert_eq!(kept, sorted);
+                }
+            }
+        }
+    }
+}

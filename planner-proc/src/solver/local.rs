@@ -68,43 +68,11 @@ pub(crate) fn descend(ev: &mut Evaluator<'_>, clock: &Clock) -> bool {
         if improved {
             continue;
         }
-        // First-improvement swaps, robot by robot in index order. An idle robot can only
-        // swap with an assigned one, so it looks at those alone (a sorted list kept through
-        // the swaps) instead of at every robot after it.
-        let mut assigned: Vec<usize> = (0..n).filter(|&k| ev.raw(k) != IDLE).collect();
-        let improves = |ev: &Evaluator<'_>, i: usize, k: usize| {
-            swap_may_improve(ev, i, k) && ev.delta_swap(i, k) > eps && ev.swap_feasible(i, k)
-        };
-        for i in 0..n {
-            if i % 64 == 0 && clock.expired() {
+        match swap_pass(ev, eps, clock) {
+            Some(swapped) => improved = swapped,
+            None => {
                 ev.recompute();
                 return ev.value() > start_value + eps;
-            }
-            let ai = ev.raw(i);
-            let partner = if ai == IDLE {
-                let from = assigned.partition_point(|&k| k <= i);
-                assigned[from..]
-                    .iter()
-                    .copied()
-                    .find(|&k| improves(ev, i, k))
-            } else {
-                (i + 1..n).find(|&k| ev.raw(k) != ai && improves(ev, i, k))
-            };
-            let Some(k) = partner else { continue };
-            let ak = ev.raw(k);
-            ev.apply_swap(i, k);
-            improved = true;
-            // One of the two was idle: the other one is now.
-            let (now_idle, now_assigned) = match (ai == IDLE, ak == IDLE) {
-                (true, _) => (k, i),
-                (_, true) => (i, k),
-                _ => continue,
-            };
-            if let Ok(at) = assigned.binary_search(&now_idle) {
-                assigned.remove(at);
-            }
-            if let Err(at) = assigned.binary_search(&now_assigned) {
-                assigned.insert(at, now_assigned);
             }
         }
         if !improved && pb.budget().is_some() {
@@ -116,6 +84,52 @@ pub(crate) fn descend(ev: &mut Evaluator<'_>, clock: &Clock) -> bool {
     }
     ev.recompute();
     ev.value() > start_value + eps
+}
+
+/// First-improvement swaps, robot by robot in index order: each robot swaps with the first
+/// later robot whose swap improves `W` by more than `eps`. Returns whether any swap was made,
+/// or `None` if the clock expired first. An idle robot can only swap with an assigned one, so
+/// it looks at those alone (a sorted list kept through the swaps) instead of at every robot
+/// after it: linear in the robots per assigned robot instead of quadratic in all robots.
+fn swap_pass(ev: &mut Evaluator<'_>, eps: f64, clock: &Clock) -> Option<bool> {
+    let n = ev.problem().robots();
+    let mut improved = false;
+    let mut assigned: Vec<usize> = (0..n).filter(|&k| ev.raw(k) != IDLE).collect();
+    let improves = |ev: &Evaluator<'_>, i: usize, k: usize| {
+        swap_may_improve(ev, i, k) && ev.delta_swap(i, k) > eps && ev.swap_feasible(i, k)
+    };
+    for i in 0..n {
+        if i % 64 == 0 && clock.expired() {
+            return None;
+        }
+        let ai = ev.raw(i);
+        let partner = if ai == IDLE {
+            let from = assigned.partition_point(|&k| k <= i);
+            assigned[from..]
+                .iter()
+                .copied()
+                .find(|&k| improves(ev, i, k))
+        } else {
+            (i + 1..n).find(|&k| ev.raw(k) != ai && improves(ev, i, k))
+        };
+        let Some(k) = partner else { continue };
+        let ak = ev.raw(k);
+        ev.apply_swap(i, k);
+        improved = true;
+        // One of the two was idle: the other one is now.
+        let (now_idle, now_assigned) = match (ai == IDLE, ak == IDLE) {
+            (true, _) => (k, i),
+            (_, true) => (i, k),
+            _ => continue,
+        };
+        if let Ok(at) = assigned.binary_search(&now_idle) {
+            assigned.remove(at);
+        }
+        if let Err(at) = assigned.binary_search(&now_assigned) {
+            assigned.insert(at, now_assigned);
+        }
+    }
+    Some(improved)
 }
 
 /// Below this difference of effects a swap is evaluated (rounding could decide it); above it
@@ -587,11 +601,113 @@ impl Ils {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     #![allow(clippy::unwrap_used)]
     use super::contending_rows;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    use super::{Clock, swap_pass};
+    use crate::model::{Evaluator, ObjectiveKind, Problem, ProblemSpec};
+    use std::time::Instant;
+
+    /// The swap pass as it was: every later robot for every robot.
+    fn swap_pass_everyone(ev: &mut Evaluator<'_>, eps: f64) -> bool {
+        let n = ev.problem().robots();
+        let mut improved = false;
+        for i in 0..n {
+            let ai = ev.raw(i);
+            for k in i + 1..n {
+                if ev.raw(k) == ai {
+                    continue;
+                }
+                if ev.delta_swap(i, k) > eps && ev.swap_feasible(i, k) {
+                    ev.apply_swap(i, k);
+                    improved = true;
+                    break;
+                }
+            }
+        }
+        improved
+    }
+
+    /// A problem with many robots per goal, effects from a few values (ties) or continuous,
+    /// some certain (e = 1) and some ineligible pairs.
+    pub(crate) fn crowded_problem(rng: &mut ChaCha8Rng) -> Problem {
+        let n = rng.random_range(20..160usize);
+        let m = rng.random_range(1..5usize);
+        let few = rng.random_bool(0.5);
+        let mut p = vec![vec![0.0; m]; n];
+        let mut cost = vec![vec![None; m]; n];
+        for i in 0..n {
+            for j in 0..m {
+                if rng.random_bool(0.1) {
+                    continue;
+                }
+                p[i][j] = match rng.random_range(0..40u32) {
+                    0 => 1.0,
+                    _ if few => [0.05, 0.1, 0.2, 0.4][rng.random_range(0..4usize)],
+                    _ => rng.random_range(0.01..0.7),
+                };
+                cost[i][j] = Some(rng.random_range(0.0..5.0));
+            }
+        }
+        let capacity = (0..m)
+            .map(|_| rng.random_bool(0.8).then(|| rng.random_range(1..12u32)))
+            .collect();
+        Problem::new(ProblemSpec {
+            objective: if rng.random_bool(0.5) {
+                ObjectiveKind::Saturating
+            } else {
+                ObjectiveKind::Additive
+            },
+            weights: (0..m).map(|_| rng.random_range(0.1..2.0)).collect(),
+            p,
+            cost: Some(cost),
+            budget: rng.random_bool(0.5).then(|| rng.random_range(1.0..40.0)),
+            capacity: Some(capacity),
+            robot_ids: None,
+            goal_ids: None,
+        })
+        .unwrap()
+    }
+
+    /// A random assignment: each robot idle with probability `idle`, else a random candidate.
+    pub(crate) fn random_assignment(
+        pb: &Problem,
+        idle: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<Option<usize>> {
+        (0..pb.robots())
+            .map(|i| {
+                let c = pb.candidates(i);
+                (!c.is_empty() && !rng.random_bool(idle))
+                    .then(|| c[rng.random_range(0..c.len())] as usize)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn swap_pass_makes_the_swaps_of_the_full_scan() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let clock = Clock::new(Instant::now(), None);
+        for _ in 0..300 {
+            let pb = crowded_problem(&mut rng);
+            let idle = rng.random_range(0.0..0.95);
+            let assign = random_assignment(&pb, idle, &mut rng);
+            let mut fast = Evaluator::from_assignment(&pb, &assign);
+            let mut full = fast.clone();
+            let eps = super::epsilon(&fast);
+            // Several passes, so later passes start from swapped states.
+            for _ in 0..3 {
+                let a = swap_pass(&mut fast, eps, &clock);
+                let b = swap_pass_everyone(&mut full, eps);
+                assert_eq!(a, Some(b));
+                assert_eq!(fast.raw_assignment(), full.raw_assignment());
+                assert_eq!(fast.value().to_bits(), full.value().to_bits());
+            }
+        }
+    }
 
     /// The best total weight of a matching of `rows` to two columns, by brute force.
     fn best_two(weights: &[f64], rows: &[usize]) -> f64 {

@@ -241,3 +241,44 @@ pub(crate) fn repair_with(ev: &mut Evaluator<'_>, rank: Rank) -> u64 {
     }
     changed + greedy::fill(ev, rank)
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::solver::local::tests::{crowded_problem, random_assignment};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn ordered_trim_removes_what_the_scan_removes() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let mut ordered_goals = 0;
+        for _ in 0..400 {
+            let pb = crowded_problem(&mut rng);
+            let idle = rng.random_range(0.0..0.5);
+            let assign = random_assignment(&pb, idle, &mut rng);
+            let mut ordered = Evaluator::from_assignment(&pb, &assign);
+            let mut scanned = ordered.clone();
+            let mut slots = Vec::new();
+            for j in 0..pb.goals() {
+                let on_goal: Vec<usize> = (0..pb.robots())
+                    .filter(|&i| ordered.goal_of(i) == Some(j))
+                    .collect();
+                if on_goal.len() as u32 <= pb.capacity(j) {
+                    continue;
+                }
+                ordered_goals += 1;
+                let (mut a, mut b) = (on_goal.clone(), on_goal);
+                let ca = trim_ordered(&mut ordered, j, &mut a, &mut slots);
+                let cb = trim_by_scan(&mut scanned, j, &mut b);
+                assert_eq!(ca, cb);
+                assert_eq!(a, b, "robots left on goal {j}, in position order");
+                assert_eq!(ordered.raw_assignment(), scanned.raw_assignment());
+                assert_eq!(ordered.value().to_bits(), scanned.value().to_bits());
+                assert!(slots.iter().all(|&s| s == LEFT));
+            }
+        }
+        assert!(ordered_goals > 200, "{ordered_goals} goals trimmed");
+    }
+}
