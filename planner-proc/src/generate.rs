@@ -186,3 +186,43 @@ impl WtaInstance {
         crate::instance::parse(&self.to_text(), crate::instance::Format::Wta)
     }
 }
+
+/// A planning problem of the in-loop planner's shape in the default scenario
+/// (`scenarios/paper.toml`) scaled to `robots`: its five fires (brush, brush, fuel, fuel,
+/// chemical: the Analyzer's weights and the crews as capacities), every robot a candidate for
+/// every fire, saturating, no budget, effects 0.03–0.11 and costs 240–285 by robot type and
+/// distance, as in the problems `orchestrator run --planner-problems` wrote at 100 and 10 000
+/// robots.
+pub fn in_loop(robots: usize, seed: u64) -> Result<Problem, ModelError> {
+    const WEIGHTS: [f64; 5] = [0.2857, 0.2857, 0.66, 0.66, 0.8394];
+    const CREWS: [u32; 5] = [12, 12, 10, 10, 8];
+    const FIRE_TYPE: [usize; 5] = [0, 0, 1, 1, 2];
+    // Believed effect per robot type (water, foam, powder, scout) and fire type.
+    const BASE: [[f64; 3]; 4] = [
+        [0.11, 0.09, 0.05],
+        [0.06, 0.10, 0.06],
+        [0.06, 0.06, 0.09],
+        [0.045, 0.045, 0.045],
+    ];
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut p = vec![vec![0.0; 5]; robots];
+    let mut cost = vec![vec![None; 5]; robots];
+    for (row, costs) in p.iter_mut().zip(&mut cost) {
+        let kind = rng.random_range(0..BASE.len());
+        for j in 0..5 {
+            let near = rng.random::<f64>();
+            row[j] = BASE[kind][FIRE_TYPE[j]] * (0.75 + 0.25 * near);
+            costs[j] = Some(240.0 + 45.0 * (1.0 - near));
+        }
+    }
+    Problem::new(ProblemSpec {
+        objective: ObjectiveKind::Saturating,
+        weights: WEIGHTS.to_vec(),
+        p,
+        cost: Some(cost),
+        budget: None,
+        capacity: Some(CREWS.iter().map(|&c| Some(c)).collect()),
+        robot_ids: None,
+        goal_ids: None,
+    })
+}

@@ -2,12 +2,14 @@
 //! exact where it applies) on the paper's 8x8, small instances with exact optima, 100x5 (the
 //! paper's run size), the WTA files, the goal-only family and random 1000x100 against the upper
 //! bound; then the Q-learning memory against the same PSO without it on recurring and drifting
-//! sequences. Prints a table and writes everything as JSON.
+//! sequences; then the planner process's in-loop solve at 100 to 10 000 robots. Prints a table
+//! and writes everything as JSON.
 //!
 //! Gaps: on `W`, `(W_ref - W) / W_ref`; on the residual `R = Σw - W`, `(R - R_ref) / R_ref`
 //! (negative = better than the reference). Times are the whole solve, bound included.
 
 mod copies;
+mod in_loop;
 
 use crate::generate::{self, FieldConfig};
 use crate::instance::{self, Format};
@@ -214,6 +216,8 @@ pub struct Report {
     pub sequences: Vec<SequenceResult>,
     /// Weapon–target instances with several uses per weapon (`wta-copies`).
     pub wta_copies: Vec<copies::CopiesInstance>,
+    /// The planner process's solve at 100, 1000 and 10 000 robots (`in-loop`).
+    pub in_loop: Vec<in_loop::InLoopRow>,
     /// Notes (skipped parts and why).
     pub notes: Vec<String>,
 }
@@ -1243,6 +1247,7 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
         instances: Vec::new(),
         sequences: Vec::new(),
         wta_copies: Vec::new(),
+        in_loop: Vec::new(),
         notes: Vec::new(),
     };
     let wanted = |name: &str| cfg.only.as_ref().is_none_or(|o| name.contains(o.as_str()));
@@ -1294,6 +1299,11 @@ pub fn run(cfg: &BenchConfig) -> anyhow::Result<()> {
     }
     if wanted("wta-copies") || cfg.only.as_deref() == Some(copies::PUBLIC_ONLY) {
         report.wta_copies = copies::run(cfg, &mut out)?;
+        print!("{out}");
+        out.clear();
+    }
+    if wanted("in-loop") {
+        report.in_loop = in_loop::run(cfg.quick, &mut out)?;
         print!("{out}");
         out.clear();
     }
