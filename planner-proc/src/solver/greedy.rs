@@ -170,7 +170,7 @@ fn static_key(pb: &Problem, i: usize, j: usize, rank: Rank) -> (bool, f64) {
 /// Per goal, the robots that have it as a candidate, best first by [`static_key`] (ties by
 /// robot index): a total order, so the idle robots keep in it the order a sort of them alone
 /// would give. Built once per problem and ranking.
-fn goal_orders(pb: &Problem, rank: Rank) -> &[Vec<u32>] {
+pub(crate) fn goal_orders(pb: &Problem, rank: Rank) -> &[Vec<u32>] {
     let slot = match rank {
         Rank::Gain => 0,
         Rank::Ratio => 1,

@@ -66,13 +66,13 @@ const LEFT: u32 = u32::MAX;
 
 /// [`trim_by_scan`]'s removals, in the same order, without scanning every robot each time.
 ///
-/// A robot's loss of leaving is monotone in a key of its own: `-ln(1 - e_ij)` (saturating,
-/// `w (exp(acc - ln(1 - e)) - S)`, with no certain robot on the goal) or `e_ij` (additive,
-/// `w (min(1, acc) - clamp(acc - e, 0, 1))`, whose rounded steps are each monotone). So the
-/// least loss is at the front of the robots sorted by that key, and the scan of that order can
+/// A robot's loss of leaving rises with its effect `e_ij`: saturating,
+/// `w (exp(acc - ln(1 - e)) - S)` with no certain robot on the goal; additive,
+/// `w (min(1, acc) - clamp(acc - e, 0, 1))`, whose rounded steps are each monotone. So the
+/// least loss is at the front of the robots sorted by effect, and the scan of that order can
 /// stop at the first robot whose loss is provably above the best seen: every later robot's is
-/// too. Saturating losses pass through `exp`, which is monotone only up to rounding, so there
-/// the proof asks for a survival above the best's by a relative 1e-12, far beyond `exp`'s
+/// too. Saturating losses pass through `ln` and `exp`, monotone only up to rounding, so there
+/// the proof asks for a survival above the best's by a relative 1e-12, far beyond their
 /// error. Ties are broken by the position in `robots`, which is kept as `swap_remove` moves
 /// it. When the proof does not come within [`ORDERED_SCAN_LIMIT`] robots (equal losses, a
 /// certain robot on the goal) the removal falls back to the full scan.
@@ -84,15 +84,25 @@ fn trim_ordered(
 ) -> u64 {
     let pb = ev.problem();
     let saturating = pb.objective_kind() == ObjectiveKind::Saturating;
-    let key = |i: usize| {
-        if saturating {
-            -pb.log_q(i, j)
-        } else {
-            pb.e(i, j)
-        }
-    };
-    let mut order: Vec<(f64, usize)> = robots.iter().map(|&i| (key(i), i)).collect();
-    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    // By effect, lowest first: from the problem's kept order when the goal holds a good part
+    // of its candidates (a filter instead of a sort), else sorted here.
+    let by_effect = &greedy::goal_orders(pb, Rank::Gain)[j];
+    let mut order: Vec<usize> = Vec::with_capacity(robots.len());
+    if robots.len() * 16 > by_effect.len() {
+        order.extend(
+            by_effect
+                .iter()
+                .rev()
+                .map(|&i| i as usize)
+                .filter(|&i| ev.goal_of(i) == Some(j)),
+        );
+    }
+    // Robots on the goal that are not among its candidates (no effect there) are not in the
+    // kept order.
+    if order.len() != robots.len() {
+        order.clone_from(robots);
+        order.sort_unstable_by(|&a, &b| pb.e(a, j).total_cmp(&pb.e(b, j)).then(a.cmp(&b)));
+    }
     slots.resize(pb.robots(), LEFT);
     for (pos, &i) in robots.iter().enumerate() {
         slots[i] = pos as u32;
@@ -100,7 +110,7 @@ fn trim_ordered(
     let mut head = 0;
     let mut changed = 0;
     while ev.count(j) > pb.capacity(j) {
-        while order.get(head).is_some_and(|&(_, i)| slots[i] == LEFT) {
+        while order.get(head).is_some_and(|&i| slots[i] == LEFT) {
             head += 1;
         }
         let monotone = !saturating || ev.kills(j) == 0;
@@ -109,7 +119,7 @@ fn trim_ordered(
         let mut proved = false;
         let mut looked = 0;
         if monotone {
-            for &(_, i) in &order[head..] {
+            for &i in &order[head..] {
                 let pos = slots[i];
                 if pos == LEFT {
                     continue;
