@@ -273,3 +273,32 @@ fn special_files_and_out_of_range_options_are_refused() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("is a directory"));
 }
+
+/// The in-loop replay of a dumped problem (`--no-time-limit`, iterations and a stall stop)
+/// is deterministic: the same seed gives the same answer, and the stall stop ends it early.
+#[test]
+fn in_loop_replay_stops_on_iterations_and_repeats() {
+    let problem = planner_proc::generate::in_loop(300, 4).unwrap();
+    let f = write_instance(&planner_proc::instance::to_json(&problem).to_string());
+    let path = f.path().to_str().unwrap();
+    let args = [
+        "solve",
+        "--instance",
+        path,
+        "--json",
+        "--seed",
+        "2015",
+        "--max-iterations",
+        "12",
+        "--stall-iterations",
+        "6",
+        "--no-time-limit",
+        "--copy-search",
+        "off",
+    ];
+    let (a, b) = (json_of(&planner(&args)), json_of(&planner(&args)));
+    assert_eq!(a["assignment"], b["assignment"]);
+    assert_eq!(a["objective"], b["objective"]);
+    assert!(a["iterations"].as_u64().unwrap() <= 12);
+    assert_eq!(a["feasible"], true);
+}
