@@ -221,6 +221,17 @@ const SLOTS: usize = 3;
 /// any number of robots, under the budget. Its Lagrangian dual (slot prices `π`, budget price
 /// `λ`) is minimised by subgradient steps; every dual value is a valid bound.
 fn slot_bound(pb: &Problem, iterations: u32, target: f64, deadline: Option<Instant>) -> f64 {
+    slot_bound_with(pb, iterations, target, deadline, true)
+}
+
+/// [`slot_bound`]; `prune = false` looks at every robot in every iteration (the tests' check).
+fn slot_bound_with(
+    pb: &Problem,
+    iterations: u32,
+    target: f64,
+    deadline: Option<Instant>,
+    prune: bool,
+) -> f64 {
     let (n, m) = (pb.robots(), pb.goals());
     let sat = pb.objective_kind() == ObjectiveKind::Saturating;
     // Slot capacities per goal: SLOTS-1 single slots, then the rest (or fewer under capacity).
@@ -248,12 +259,37 @@ fn slot_bound(pb: &Problem, iterations: u32, target: f64, deadline: Option<Insta
             w * e
         }
     };
+    // The slot values of each candidate pair, computed once rather than in every iteration
+    // (`powi` was a fifth of a 10 000-robot solve): (goal, cost, value per slot) by robot.
+    let mut starts = Vec::with_capacity(n + 1);
+    let mut pairs: Vec<(u32, f64, [f64; SLOTS])> = Vec::new();
+    for i in 0..n {
+        starts.push(pairs.len());
+        for &j in pb.candidates(i) {
+            let ju = j as usize;
+            pairs.push((j, pb.cost(i, ju), std::array::from_fn(|k| value(i, ju, k))));
+        }
+    }
+    starts.push(pairs.len());
     let mut price = vec![[0.0f64; SLOTS]; m];
     let mut lambda = 0.0f64;
     let budget = pb.budget();
     let mut best = f64::INFINITY;
     let mut step_scale = 1.0;
     let mut since_best = 0;
+    // Per goal and slot, (value, robot) of the robots that have the goal, best first.
+    let mut by_value: Vec<[Vec<(f64, u32)>; SLOTS]> = vec![Default::default(); m];
+    for i in 0..n {
+        for &(j, _, values) in &pairs[starts[i]..starts[i + 1]] {
+            for (k, &v) in values.iter().enumerate() {
+                by_value[j as usize][k].push((v, i as u32));
+            }
+        }
+    }
+    for ranked in by_value.iter_mut().flatten() {
+        ranked.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    }
+    let mut contenders: Vec<u32> = Vec::new();
     let mut count = vec![[0.0f64; SLOTS]; m];
     for it in 0..iterations {
         if it > 0 && deadline.is_some_and(|d| Instant::now() >= d) {
@@ -271,16 +307,42 @@ fn slot_bound(pb: &Problem, iterations: u32, target: f64, deadline: Option<Insta
             }
         }
         let mut spent = 0.0;
-        for i in 0..n {
+        // Only robots with some slot value above its price can pick (costs and the budget
+        // price are never negative): per slot a prefix of its robots by value. Few robots pick
+        // once the prices have risen, so the others are not looked at; those that can are
+        // taken in index order, as the full loop would, so the sums come out the same.
+        contenders.clear();
+        for (j, slots_of_goal) in by_value.iter().enumerate() {
+            for (k, ranked) in slots_of_goal.iter().enumerate() {
+                if slot_cap[j][k] <= 0.0 {
+                    continue;
+                }
+                let above = ranked.partition_point(|&(v, _)| v > price[j][k]);
+                contenders.extend(ranked[..above].iter().map(|&(_, i)| i));
+                if contenders.len() > n {
+                    break;
+                }
+            }
+        }
+        let everyone = !prune || contenders.len() > n / 4;
+        if !everyone {
+            contenders.sort_unstable();
+            contenders.dedup();
+        }
+        let robots: &mut dyn Iterator<Item = usize> = if everyone {
+            &mut (0..n)
+        } else {
+            &mut contenders.iter().map(|&i| i as usize)
+        };
+        for i in robots {
             let mut pick: Option<(f64, usize, usize)> = None;
-            for &j in pb.candidates(i) {
+            for &(j, c, ref values) in &pairs[starts[i]..starts[i + 1]] {
                 let j = j as usize;
-                let c = pb.cost(i, j);
                 for k in 0..SLOTS {
                     if slot_cap[j][k] <= 0.0 {
                         continue;
                     }
-                    let v = value(i, j, k) - price[j][k] - lambda * c;
+                    let v = values[k] - price[j][k] - lambda * c;
                     if v > 0.0 && pick.is_none_or(|p| v > p.0) {
                         pick = Some((v, j, k));
                     }
@@ -495,5 +557,27 @@ pub fn upper_bound(pb: &Problem, fw_iterations: u32, deadline: Option<Instant>) 
     Bound {
         value: best * (1.0 + 1e-12) + 1e-12,
         iterations,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::solver::local::tests::crowded_problem;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_pruned_slot_bound_is_the_full_one() {
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        for _ in 0..200 {
+            let pb = crowded_problem(&mut rng);
+            let target = crate::solver::greedy::best_greedy(&pb).0.value();
+            let iterations = rng.random_range(1..120);
+            let pruned = slot_bound_with(&pb, iterations, target, None, true);
+            let full = slot_bound_with(&pb, iterations, target, None, false);
+            assert_eq!(pruned.to_bits(), full.to_bits());
+        }
     }
 }

@@ -167,25 +167,40 @@ fn static_key(pb: &Problem, i: usize, j: usize, rank: Rank) -> (bool, f64) {
     }
 }
 
-/// [`fill`] with one heap entry per goal: its best idle robot that still fits.
+/// Per goal, the robots that have it as a candidate, best first by [`static_key`] (ties by
+/// robot index): a total order, so the idle robots keep in it the order a sort of them alone
+/// would give. Built once per problem and ranking.
+pub(crate) fn goal_orders(pb: &Problem, rank: Rank) -> &[Vec<u32>] {
+    let slot = match rank {
+        Rank::Gain => 0,
+        Rank::Ratio => 1,
+    };
+    pb.orders.0[slot].get_or_init(|| {
+        let mut lists: Vec<Vec<(bool, f64, u32)>> = vec![Vec::new(); pb.goals()];
+        for i in 0..pb.robots() {
+            for &j in pb.candidates(i) {
+                let (free, key) = static_key(pb, i, j as usize, rank);
+                lists[j as usize].push((free, key, i as u32));
+            }
+        }
+        lists
+            .into_iter()
+            .map(|mut list| {
+                list.sort_unstable_by(|a, b| {
+                    b.0.cmp(&a.0).then(b.1.total_cmp(&a.1)).then(a.2.cmp(&b.2))
+                });
+                list.into_iter().map(|(_, _, i)| i).collect()
+            })
+            .collect()
+    })
+}
+
+/// [`fill`] with one heap entry per goal: its best idle robot that still fits. Robots already
+/// assigned stay in the goals' orders and are skipped like those assigned during the fill.
 fn fill_by_goal(ev: &mut Evaluator<'_>, rank: Rank) -> u64 {
     let pb = ev.problem();
     let m = pb.goals();
-    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); m];
-    for i in 0..pb.robots() {
-        if ev.goal_of(i).is_none() {
-            for &j in pb.candidates(i) {
-                lists[j as usize].push(i as u32);
-            }
-        }
-    }
-    for (j, list) in lists.iter_mut().enumerate() {
-        list.sort_by(|&a, &b| {
-            let (fa, ka) = static_key(pb, a as usize, j, rank);
-            let (fb, kb) = static_key(pb, b as usize, j, rank);
-            fb.cmp(&fa).then(kb.total_cmp(&ka)).then(a.cmp(&b))
-        });
-    }
+    let lists = goal_orders(pb, rank);
     let mut pos = vec![0usize; m];
     let mut stamps = vec![0u32; m];
     // The goal's best remaining robot, skipping assigned ones and those the budget no longer
@@ -281,4 +296,46 @@ pub(crate) fn best_greedy(pb: &Problem) -> (Evaluator<'_>, u64) {
 /// Greedy assignment of `problem` (goal index per robot, `None` = idle).
 pub fn greedy(problem: &Problem) -> Vec<Option<usize>> {
     best_greedy(problem).0.assignment()
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::solver::local::tests::{crowded_problem, random_assignment};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn a_goal_order_keeps_the_idle_robots_in_their_sorted_order() {
+        let mut rng = ChaCha8Rng::seed_from_u64(29);
+        for _ in 0..200 {
+            let pb = crowded_problem(&mut rng);
+            let assign = random_assignment(&pb, rng.random_range(0.2..1.0), &mut rng);
+            let ev = Evaluator::from_assignment(&pb, &assign);
+            for rank in [Rank::Gain, Rank::Ratio] {
+                let orders = goal_orders(&pb, rank);
+                for (j, order) in orders.iter().enumerate() {
+                    let mut sorted: Vec<u32> = (0..pb.robots() as u32)
+                        .filter(|&i| {
+                            ev.goal_of(i as usize).is_none()
+                                && pb.candidates(i as usize).contains(&(j as u32))
+                        })
+                        .collect();
+                    // The sort the refill made of its idle robots before the orders were kept.
+                    sorted.sort_by(|&a, &b| {
+                        let (fa, ka) = static_key(&pb, a as usize, j, rank);
+                        let (fb, kb) = static_key(&pb, b as usize, j, rank);
+                        fb.cmp(&fa).then(kb.total_cmp(&ka)).then(a.cmp(&b))
+                    });
+                    let kept: Vec<u32> = order
+                        .iter()
+                        .copied()
+                        .filter(|&i| ev.goal_of(i as usize).is_none())
+                        .collect();
+                    assert_eq!(kept, sorted);
+                }
+            }
+        }
+    }
 }
