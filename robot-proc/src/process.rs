@@ -147,6 +147,10 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
         k => format!("robots-{}+{k}", args.id),
     };
     name_process(&name);
+    // Memory, not correctness: a robot that cannot advise keeps the code mapped as it was.
+    if let Err(e) = crate::resources::map_code_on_use() {
+        tracing::debug!(error = %e, "code stays mapped with fault-around");
+    }
     let parent = std::os::unix::process::parent_id();
     let bus = Bus::join(&args.bus, &name)?;
     let map_in = bus.subscriber::<MapTopic>()?;

@@ -100,6 +100,57 @@ impl ResourceProbe {
     }
 }
 
+/// Maps this executable's code into the process only as it runs. The swarm's processes are all
+/// one binary (about 22 MiB of code) and a robot runs a small part of it; on every page fault
+/// the kernel also maps up to 16 neighbouring pages that are in the page cache (fault-around),
+/// so a robot's RSS carried about 7 MiB of code it never ran (shared: its PSS was 2 MiB).
+/// `MADV_RANDOM` turns fault-around off for the code mapping, and `MADV_DONTNEED` unmaps what
+/// start-up mapped (clean, read-only file pages: they stay in the page cache and come back on
+/// use). Returns the bytes of code mapping advised.
+pub fn map_code_on_use() -> Result<u64, ResourceError> {
+    const MAPS: &str = "/proc/self/maps";
+    let exe = std::fs::read_link("/proc/self/exe").map_err(|source| ResourceError::Io {
+        path: "/proc/self/exe",
+        source,
+    })?;
+    let maps =
+        std::fs::read_to_string(MAPS).map_err(|source| ResourceError::Io { path: MAPS, source })?;
+    let mut advised = 0;
+    for line in maps.lines() {
+        // `start-end perms offset dev inode path`; only the executable's code (`r-xp`): it is
+        // never written, so unmapping it loses nothing.
+        let mut fields = line.split_ascii_whitespace();
+        let (Some(range), Some(perms)) = (fields.next(), fields.next()) else {
+            continue;
+        };
+        if perms != "r-xp" || fields.nth(3).map(std::path::Path::new) != Some(exe.as_path()) {
+            continue;
+        }
+        let Some((start, end)) = range.split_once('-').and_then(|(a, b)| {
+            Some((
+                usize::from_str_radix(a, 16).ok()?,
+                usize::from_str_radix(b, 16).ok()?,
+            ))
+        }) else {
+            continue;
+        };
+        let len = end.saturating_sub(start);
+        for advice in [libc::MADV_RANDOM, libc::MADV_DONTNEED] {
+            // SAFETY: the range is one whole mapping of this process's own read-only code
+            // (from /proc/self/maps); advice changes no content: the pages are refaulted
+            // from the file on the next use.
+            if unsafe { libc::madvise(start as *mut libc::c_void, len, advice) } != 0 {
+                return Err(ResourceError::Io {
+                    path: MAPS,
+                    source: std::io::Error::last_os_error(),
+                });
+            }
+        }
+        advised += len as u64;
+    }
+    Ok(advised)
+}
+
 /// This process's user and system CPU time, microseconds.
 fn cpu_times() -> Result<(u64, u64), ResourceError> {
     // SAFETY: all-zero is a valid `rusage` (plain integers); getrusage fills it.
@@ -196,6 +247,21 @@ mod tests {
         assert!(
             touched.rss_bytes >= after.rss_bytes + (8 << 20),
             "{touched:?} vs {after:?}"
+        );
+    }
+
+    #[test]
+    fn code_mapped_on_use_still_runs() {
+        let before = ResourceProbe::new().unwrap().sample().unwrap();
+        let advised = map_code_on_use().unwrap();
+        assert!(advised > 0, "the test binary's code mapping was not found");
+        // The unmapped code comes back from the file as it runs: the probe works again.
+        let after = ResourceProbe::new().unwrap().sample().unwrap();
+        assert!(after.cpu_total_us() >= before.cpu_total_us());
+        assert_eq!(
+            map_code_on_use().unwrap(),
+            advised,
+            "the same mapping again"
         );
     }
 
