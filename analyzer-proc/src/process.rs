@@ -8,15 +8,15 @@
 //! deterministic with the Analyzer and the planner in the loop.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use bus::topics::{
-    AnalyzerStatusTopic, AssignmentTopic, FrameTopic, MapTopic, PresenceTopic, ProblemTopic,
-    ReportTopic,
+    AnalyzerStatusTopic, AssignmentTopic, FrameTopic, IN_FORCE_WAIT, MapTopic, PresenceTopic,
+    ProblemTopic, ReportTopic,
 };
 use bus::{
     BodyStatus, Bus, BusConfig, BusError, Ending, FrameFlags, Presence, PresenceRole,
-    PresenceState, Rejection, ReportKind, RobotReport, SENDER_ANALYZER, WaitSet, Wake,
+    PresenceState, Rejection, ReportKind, RobotReport, SENDER_ANALYZER, Until, WaitSet, Wake,
 };
 
 use crate::analyzer::{Analyzer, AnalyzerError};
@@ -177,16 +177,20 @@ pub fn run(args: &AnalyzerArgs) -> Result<Ending, ProcessError> {
         // The assignment the frame puts in force opens its reward window at the last closed
         // tick: it must be taken before this frame closes another.
         if in_force > held_epoch(a) && in_force > given_up {
-            match await_assignment(&assignment_waiter, &assignments, a, in_force)? {
-                Awaited::Taken => {}
-                Awaited::Missing => {
+            let taken = assignment_waiter.wait_until(IN_FORCE_WAIT, || {
+                take_assignments(&assignments, a)?;
+                Ok(held_epoch(a) >= in_force)
+            })?;
+            match taken {
+                Until::Done => {}
+                Until::TimedOut => {
                     tracing::warn!(
                         epoch = in_force,
                         "the assignment in force never arrived; the Analyzer goes on without it"
                     );
                     given_up = in_force;
                 }
-                Awaited::Terminate => return Ok(Ending::Terminated),
+                Until::Terminate => return Ok(Ending::Terminated),
             }
         }
         // READY only tells the orchestrator a robot's controller is built.
@@ -265,11 +269,6 @@ fn save(path: &std::path::Path, analyzer: &Analyzer) -> Result<(), ProcessError>
     })
 }
 
-/// How long the Analyzer waits for the assignment a frame puts in force. The orchestrator
-/// already holds it, so it is on its way (a publisher fills its subscribers' queues one
-/// after the other); only a lost sample waits this long.
-const ASSIGNMENT_WAIT: Duration = Duration::from_millis(100);
-
 /// Takes the planner's queued assignments.
 fn take_assignments(
     assignments: &bus::SliceSubscriber<AssignmentTopic>,
@@ -289,32 +288,4 @@ fn take_assignments(
 
 fn held_epoch(a: &Analyzer) -> u64 {
     a.assignment().map_or(0, |(epoch, _)| epoch)
-}
-
-/// How a wait for the assignment in force ended.
-enum Awaited {
-    Taken,
-    /// Not within [`ASSIGNMENT_WAIT`].
-    Missing,
-    /// A termination request arrived meanwhile.
-    Terminate,
-}
-
-/// Waits until assignment `epoch` (or a newer one) is taken.
-fn await_assignment(
-    waiter: &bus::Waiter<'_, '_>,
-    assignments: &bus::SliceSubscriber<AssignmentTopic>,
-    a: &mut Analyzer,
-    epoch: u64,
-) -> Result<Awaited, BusError> {
-    let deadline = Instant::now() + ASSIGNMENT_WAIT;
-    while held_epoch(a) < epoch {
-        let left = deadline.saturating_duration_since(Instant::now());
-        match waiter.wait(left)? {
-            Wake::Ready { .. } => take_assignments(assignments, a)?,
-            Wake::Timeout => return Ok(Awaited::Missing),
-            Wake::Terminate => return Ok(Awaited::Terminate),
-        }
-    }
-    Ok(Awaited::Taken)
 }

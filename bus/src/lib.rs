@@ -60,7 +60,7 @@ pub use port::{Publisher, SlicePublisher, SliceSubscriber, SliceView, Subscriber
 pub use services::ServiceHandles;
 pub use topics::{MessageTopic, SliceTopic};
 pub use validate::{FAR_AHEAD, Limits, ReceiveStats, Rejection, Validate, check_not_ahead};
-pub use waiter::{WaitSet, Waiter, Wake, WakeMode, WakeSource, Wakeup};
+pub use waiter::{Until, WaitSet, Waiter, Wake, WakeMode, WakeSource, Wakeup};
 
 /// How a process of a run ended, when it ended without an error.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -248,6 +248,12 @@ impl SliceTopic for ProblemTopic {
 /// orchestrator. History 1, so a restarted robot or Analyzer gets the current one.
 #[derive(Debug)]
 pub struct AssignmentTopic;
+
+/// How long a robot or the Analyzer waits for the assignment a frame puts in force
+/// ([`crate::FrameHeader::epoch`]). The orchestrator already holds it, so it is on its way (a
+/// publisher fills its subscribers' queues one after the other); only a lost sample waits
+/// this long.
+pub const IN_FORCE_WAIT: std::time::Duration = std::time::Duration::from_millis(100);
 impl SliceTopic for AssignmentTopic {
     const NAME: &'static str = "assignment";
     type Header = AssignmentHeader;

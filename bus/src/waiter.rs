@@ -86,6 +86,17 @@ pub trait Wakeup {
     fn has_samples(&self) -> bool;
 }
 
+/// How [`Waiter::wait_until`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Until {
+    /// The condition holds.
+    Done,
+    /// Not within the timeout.
+    TimedOut,
+    /// A termination request arrived meanwhile (taken: the caller must end).
+    Terminate,
+}
+
 /// Why [`Waiter::wait`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {
@@ -238,6 +249,28 @@ impl Waiter<'_, '_> {
     /// even scheduled before. Fewer than `rings` end in [`Wake::Timeout`] at the deadline.
     pub fn wait_for(&self, timeout: Duration, rings: u32) -> Result<Wake, BusError> {
         self.wait_observed(timeout, rings.max(1), |_| {})
+    }
+
+    /// Waits at most `timeout` until `done` holds; `done` runs after every wake-up (it takes
+    /// what arrived and says whether that was enough). For a caller that already knows the
+    /// condition does not hold yet.
+    pub fn wait_until(
+        &self,
+        timeout: Duration,
+        mut done: impl FnMut() -> Result<bool, BusError>,
+    ) -> Result<Until, BusError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            match self.wait(deadline.saturating_duration_since(Instant::now()))? {
+                Wake::Ready { .. } => {
+                    if done()? {
+                        return Ok(Until::Done);
+                    }
+                }
+                Wake::Timeout => return Ok(Until::TimedOut),
+                Wake::Terminate => return Ok(Until::Terminate),
+            }
+        }
     }
 
     pub(crate) fn wait_observed(

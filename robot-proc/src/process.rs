@@ -2,10 +2,11 @@
 
 use std::time::Duration;
 
-use bus::topics::{AssignmentTopic, FrameTopic, MapTopic, ReportTopic};
+use bus::topics::{AssignmentTopic, FrameTopic, IN_FORCE_WAIT, MapTopic, ReportTopic};
 use bus::{
     BodyStatus, Bus, BusConfig, BusError, ControllerStatus, Ending, FrameFlags, GoalSpec,
-    MAX_SEEN_FIRES, NONE, Rejection, ReportKind, RobotReport, RobotSense, WaitSet, Wake, WorldMap,
+    MAX_SEEN_FIRES, NONE, Rejection, ReportKind, RobotReport, RobotSense, Until, WaitSet, Wake,
+    WorldMap,
 };
 use nav::{Map, Point, Segment};
 
@@ -228,9 +229,13 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             } => (tick, epoch, others),
         };
         if args.policy == Policy::Planner && robots[0].lacks(in_force) {
-            match await_assignment(&assignment_waiter, &assignments, &mut robots, in_force)? {
-                Awaited::Taken => {}
-                Awaited::Missing => {
+            let taken = assignment_waiter.wait_until(IN_FORCE_WAIT, || {
+                take_assignments(&assignments, &mut robots)?;
+                Ok(!robots[0].lacks(in_force))
+            })?;
+            match taken {
+                Until::Done => {}
+                Until::TimedOut => {
                     tracing::warn!(
                         robot = args.id,
                         epoch = in_force,
@@ -239,7 +244,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
                     robots[0].orders.given_up = in_force;
                     missing_assignments += 1;
                 }
-                Awaited::Terminate => {
+                Until::Terminate => {
                     ending = Ending::Terminated;
                     break;
                 }
@@ -510,39 +515,6 @@ impl Orders {
 /// most one per tick and each is in force from the frame after it was built, so more than
 /// two wait only if frames were lost; the oldest then go.
 const MAX_PENDING: usize = 8;
-
-/// How long a robot waits for the assignment a frame puts in force. The orchestrator already
-/// holds it, so it is on its way (a publisher fills its subscribers' queues one after the
-/// other); only a lost sample waits this long.
-const ASSIGNMENT_WAIT: Duration = Duration::from_millis(100);
-
-/// How a wait for the assignment in force ended.
-enum Awaited {
-    Taken,
-    /// Not within [`ASSIGNMENT_WAIT`].
-    Missing,
-    /// A termination request arrived meanwhile.
-    Terminate,
-}
-
-/// Waits until the robots hold assignment `epoch` (or a newer one).
-fn await_assignment(
-    waiter: &bus::Waiter<'_, '_>,
-    assignments: &bus::SliceSubscriber<AssignmentTopic>,
-    robots: &mut [Robot],
-    epoch: u64,
-) -> Result<Awaited, BusError> {
-    let deadline = std::time::Instant::now() + ASSIGNMENT_WAIT;
-    while robots[0].lacks(epoch) {
-        let left = deadline.saturating_duration_since(std::time::Instant::now());
-        match waiter.wait(left)? {
-            Wake::Ready { .. } => take_assignments(assignments, robots)?,
-            Wake::Timeout => return Ok(Awaited::Missing),
-            Wake::Terminate => return Ok(Awaited::Terminate),
-        }
-    }
-    Ok(Awaited::Taken)
-}
 
 impl Robot {
     fn new(args: &RobotArgs, id: u32, kind: u32) -> Self {

@@ -361,14 +361,7 @@ impl<'a> Search<'a> {
         super::local::shuffle(&mut all, &mut self.rng);
         let share = self.rng.random_range(WALK_SHARE_MIN..=WALK_SHARE_MAX);
         all.truncate(((nw as f64 * share).ceil() as usize).clamp(1, nw));
-        for &w in &all {
-            for j in 0..cur.m {
-                while cur.count(w, j) > 0 {
-                    cur.remove(w, j);
-                    self.dirty[j] = true;
-                }
-            }
-        }
+        cur.lift_weapons(&all, &mut self.dirty);
         let noise = self.rng.random_range(0.0..0.5);
         moves::place_free(cur, &all, noise, &mut self.rng, self.eps);
         self.dirty.fill(true);
@@ -396,14 +389,7 @@ impl<'a> Search<'a> {
             .rng
             .random_range(1..=lifted.len().min(2 + (self.since_best / 50) as usize));
         lifted.truncate(keep.max(1));
-        for &w in &lifted {
-            for j in 0..s.m {
-                while s.count(w, j) > 0 {
-                    s.remove(w, j);
-                    self.dirty[j] = true;
-                }
-            }
-        }
+        s.lift_weapons(&lifted, &mut self.dirty);
         let noise = self.rng.random_range(0.0..0.5);
         moves::place_free(s, &lifted, noise, &mut self.rng, self.eps);
         for &w in &lifted {

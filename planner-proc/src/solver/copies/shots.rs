@@ -207,6 +207,19 @@ impl<'a> Shots<'a> {
 
     /// One copy of `w` less on `j` (there must be one).
     #[inline]
+    /// Takes every copy of each weapon in `weapons` off its targets, marking those targets
+    /// in `dirty`.
+    pub fn lift_weapons(&mut self, weapons: &[usize], dirty: &mut [bool]) {
+        for &w in weapons {
+            for (j, d) in dirty.iter_mut().enumerate().take(self.m) {
+                while self.count(w, j) > 0 {
+                    self.remove(w, j);
+                    *d = true;
+                }
+            }
+        }
+    }
+
     pub fn remove(&mut self, w: usize, j: usize) {
         let k = w * self.m + j;
         self.x[k] -= 1;

@@ -123,14 +123,7 @@ impl Reoptimiser {
             return false;
         }
         self.improved += 1;
-        for &w in set {
-            for (j, d) in dirty.iter_mut().enumerate().take(s.m) {
-                while s.count(w, j) > 0 {
-                    s.remove(w, j);
-                    *d = true;
-                }
-            }
-        }
+        s.lift_weapons(set, dirty);
         for t in (0..nt).rev() {
             let c = self.choice[t * p + state] as usize;
             state -= c;
