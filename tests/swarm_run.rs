@@ -58,6 +58,8 @@ fn twenty_robots_in_lockstep_give_identical_runs_and_leave_nothing() {
         pids.dedup();
         assert_eq!(pids.len(), 20);
         assert!(!pids.contains(&run.pid));
+        // Lockstep defaults: batch robots, the Analyzer and the planner as any process.
+        assert_scheduling(&report, "batch", "normal");
         // Lockstep: every tick got the answer of every robot.
         let timeline = run.read("timeline.csv");
         let rows: Vec<&str> = timeline.lines().skip(1).collect();
@@ -83,6 +85,22 @@ fn twenty_robots_in_lockstep_give_identical_runs_and_leave_nothing() {
     assert_eq!(ra.threats, rb.threats, "threats");
     assert_eq!(ra.fires_removed, rb.fires_removed, "fires_removed");
     assert!(ra.prevented_fraction > 0.0, "robots prevented nothing");
+}
+
+/// Every robot process runs under `robots`, the Analyzer and the planner under `planning`, as
+/// the kernel reported their policies once they had started.
+fn assert_scheduling(report: &orchestrator::report::Report, robots: &str, planning: &str) {
+    let mut seen = 0u32;
+    for p in &report.processes {
+        let want = match p.role.as_str() {
+            "analyzer" | "planner" => planning,
+            role if role.starts_with("robot") => robots,
+            _ => continue,
+        };
+        assert_eq!(p.scheduling, want, "{} (pid {})", p.role, p.pid);
+        seen += 1;
+    }
+    assert_eq!(seen, report.robots + 2, "every robot, the Analyzer and the planner");
 }
 
 #[test]
@@ -120,6 +138,8 @@ fn the_realtime_clock_runs_its_ticks_and_leaves_nothing() {
     assert_eq!(report.robots_alive, 20);
     assert_eq!(report.bus.rejected, 0);
     assert_eq!(run.read("timeline.csv").lines().count(), 1 + 8);
+    // Realtime defaults: robots may preempt on waking, planning gets what they leave.
+    assert_scheduling(&report, "normal", "idle");
     // Paced by the scenario's dt, not as fast as the processes answer.
     assert!(report.wall_s >= 8.0 * 0.5 * 0.9);
     run.assert_nothing_left();

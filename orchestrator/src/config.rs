@@ -124,6 +124,30 @@ impl RobotScheduling {
     }
 }
 
+/// How the Analyzer and the planner are scheduled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlanningScheduling {
+    /// `SCHED_OTHER`, like every other process.
+    Normal,
+    /// `SCHED_IDLE`: they run on the CPU time the robots and the orchestrator leave, and any
+    /// of those preempts them at once on waking.
+    Idle,
+}
+
+impl PlanningScheduling {
+    /// The default under `clock`. A lockstep tick waits for the Analyzer and the planner, so
+    /// they are on its critical path. Under the realtime clock nobody waits for them (robots
+    /// keep their last assignment until a new one comes), while a robot late for its period
+    /// misses it: at 500 Hz with 100 robots, 1.5–2.1 % of robot-ticks missed with `normal`,
+    /// 0.4–0.8 % with `idle` (README *Scale*).
+    pub fn for_clock(clock: ClockMode) -> Self {
+        match clock {
+            ClockMode::Lockstep => PlanningScheduling::Normal,
+            ClockMode::Realtime => PlanningScheduling::Idle,
+        }
+    }
+}
+
 /// What the bus can carry: scenarios beyond it are refused before anything starts.
 pub fn bus_capacity() -> Capacity {
     Capacity {
@@ -164,6 +188,8 @@ pub struct RunConfig {
     pub remote: Option<crate::remote::RemoteConfig>,
     /// How the robot processes are scheduled.
     pub robot_scheduling: RobotScheduling,
+    /// How the Analyzer and the planner are scheduled.
+    pub planning_scheduling: PlanningScheduling,
     /// Robots hosted by one robot process (`--robots-per-process`; 1, the paper's setting,
     /// by default). See [`check_hosting`].
     pub robots_per_process: u32,

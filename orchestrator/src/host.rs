@@ -161,6 +161,8 @@ fn serve_run(link: &HostLink, join: Join, exe: &std::path::Path) -> Result<Serve
         common_args: bus_config.to_args(),
         // As the orchestrator's own robots under the default `--robot-scheduling`.
         batch_robots: true,
+        // A host runs robots only.
+        idle_planning: false,
     };
     let mut swarm = Swarm::new();
     for seat in &request.seats {

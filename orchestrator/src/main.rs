@@ -10,7 +10,8 @@ use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 use orchestrator::bench::compare::{CompareConfig, Contender};
 use orchestrator::config::{
-    CbbaLearning, CbbaOptions, ClockMode, PlannerChoice, RobotScheduling, RunConfig, limits,
+    CbbaLearning, CbbaOptions, ClockMode, PlannerChoice, PlanningScheduling, RobotScheduling,
+    RunConfig, limits,
 };
 use orchestrator::faults::{Corrupt, Fault, FaultPlan, Restart, RestartPolicy, Resume, RunShape};
 use orchestrator::scenario::{MAX_TICKS, Scenario};
@@ -158,6 +159,11 @@ struct ProcessArgs {
     /// under the realtime clock, where a robot must answer within its period].
     #[arg(long, value_enum)]
     robot_scheduling: Option<RobotScheduling>,
+    /// How the Analyzer and the planner are scheduled [default: normal under the lockstep
+    /// clock, whose ticks wait for them; idle under the realtime clock, where robots must
+    /// answer within their period and nobody waits for a plan].
+    #[arg(long, value_enum)]
+    planning_scheduling: Option<PlanningScheduling>,
     /// Robots hosted by one robot process: one wake-up and one set of bus ports for K
     /// controllers, each robot keeping its own controller, stream and report. For swarms
     /// beyond a machine's process budget (the bus holds 2048 robot processes); a fault on one
@@ -196,6 +202,9 @@ impl ProcessArgs {
             progress: false,
             remote: None,
             robot_scheduling: self.robot_scheduling.unwrap_or(RobotScheduling::Batch),
+            planning_scheduling: self
+                .planning_scheduling
+                .unwrap_or(PlanningScheduling::Normal),
             robots_per_process: self.robots_per_process,
             record: None,
             live: None,
@@ -603,6 +612,10 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
             .process
             .robot_scheduling
             .unwrap_or(RobotScheduling::for_clock(args.clock)),
+        planning_scheduling: args
+            .process
+            .planning_scheduling
+            .unwrap_or(PlanningScheduling::for_clock(args.clock)),
         planner: args.planner,
         progress: !args.quiet,
         faults,

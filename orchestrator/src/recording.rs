@@ -10,7 +10,8 @@ use clap::ValueEnum;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{
-    CbbaLearning, CbbaOptions, ClockMode, PlannerChoice, RobotScheduling, RunConfig, limits,
+    CbbaLearning, CbbaOptions, ClockMode, PlannerChoice, PlanningScheduling, RobotScheduling,
+    RunConfig, limits,
 };
 use crate::faults::{Corrupt, Fault, FaultPlan, Restart, RestartPolicy, Resume, RunShape};
 use crate::scenario::Scenario;
@@ -54,6 +55,9 @@ pub struct RunOptions {
     /// `--robot-scheduling` (absent in recordings made before it existed: the default).
     #[serde(default = "default_scheduling")]
     pub robot_scheduling: String,
+    /// `--planning-scheduling` (absent in recordings made before it existed: `normal`).
+    #[serde(default = "default_planning_scheduling")]
+    pub planning_scheduling: String,
     /// `--robots-per-process` (absent in recordings made before it existed: 1).
     #[serde(default = "one")]
     pub robots_per_process: u32,
@@ -71,6 +75,10 @@ fn one() -> u32 {
 
 fn default_scheduling() -> String {
     name(RobotScheduling::Batch)
+}
+
+fn default_planning_scheduling() -> String {
+    name(PlanningScheduling::Normal)
 }
 
 fn default_learning() -> String {
@@ -130,6 +138,7 @@ impl RunOptions {
                 .map(Corrupt::to_string)
                 .collect(),
             robot_scheduling: name(config.robot_scheduling),
+            planning_scheduling: name(config.planning_scheduling),
             robots_per_process: config.robots_per_process,
             comm_range: config.cbba.comm_range,
             cbba_learning: config.cbba.learning.name().to_string(),
@@ -264,6 +273,8 @@ pub fn config_from_metadata(
         remote: None,
         robot_scheduling: RobotScheduling::from_str(&o.robot_scheduling, false)
             .map_err(value("options.robot_scheduling", &o.robot_scheduling))?,
+        planning_scheduling: PlanningScheduling::from_str(&o.planning_scheduling, false)
+            .map_err(value("options.planning_scheduling", &o.planning_scheduling))?,
         robots_per_process: o.robots_per_process,
         record: None,
         live: None,
@@ -333,6 +344,7 @@ mod tests {
             },
             remote: None,
             robot_scheduling: RobotScheduling::Normal,
+            planning_scheduling: PlanningScheduling::Idle,
             robots_per_process: 1,
             record: Some("r.mcap".into()),
             live: None,

@@ -362,6 +362,10 @@ pub struct ProcessLine {
     pub role: String,
     /// Its process id.
     pub pid: u32,
+    /// Its scheduling policy when it started: `normal`, `batch` or `idle`
+    /// (`--robot-scheduling`, `--planning-scheduling`); empty in reports written before it.
+    #[serde(default)]
+    pub scheduling: String,
     /// How it ended: `exit <code>` or `signal <n>`.
     pub exit: String,
 }

@@ -109,6 +109,7 @@ pub fn run(config: &RunConfig) -> Result<Report, RunError> {
             .map(|m| ProcessLine {
                 role: m.name(),
                 pid: m.pid,
+                scheduling: m.scheduling.to_string(),
                 exit: m
                     .exit()
                     .map_or_else(|| "running".to_string(), describe_exit),

@@ -62,6 +62,8 @@ pub struct Member {
     pub pid: u32,
     /// Robots it hosts, ids `id..id + robots` of `Role::Robot(id)` (0 for the others).
     pub robots: u32,
+    /// Its scheduling policy as the kernel had it once it started (`normal`, `batch`, `idle`).
+    pub scheduling: &'static str,
     child: Child,
     exit: Option<ExitStatus>,
 }
@@ -114,6 +116,9 @@ pub struct Program {
     pub common_args: Vec<String>,
     /// Robots run under `SCHED_BATCH` (see [`crate::config::RobotScheduling`]).
     pub batch_robots: bool,
+    /// The Analyzer and the planner run under `SCHED_IDLE` (see
+    /// [`crate::config::PlanningScheduling`]).
+    pub idle_planning: bool,
 }
 
 /// The running children of one run.
@@ -192,8 +197,12 @@ impl Swarm {
         let mut cmd = Command::new(&program.exe);
         cmd.arg(subcommand).args(args).args(&program.common_args);
         supervised(&mut cmd);
-        if program.batch_robots && matches!(role, Role::Robot(_)) {
-            batch_scheduled(&mut cmd);
+        match role {
+            Role::Robot(_) if program.batch_robots => scheduled(&mut cmd, libc::SCHED_BATCH),
+            Role::Analyzer | Role::Planner if program.idle_planning => {
+                scheduled(&mut cmd, libc::SCHED_IDLE);
+            }
+            _ => {}
         }
         let child = cmd.spawn().map_err(|source| SwarmError::Spawn {
             role,
@@ -205,6 +214,7 @@ impl Swarm {
             role,
             pid,
             robots,
+            scheduling: scheduling_of(pid),
             child,
             exit: None,
         });
@@ -421,20 +431,36 @@ fn any_child_ended() -> bool {
     }
 }
 
-/// Starts `cmd`'s process under `SCHED_BATCH`. One frame wakes every robot at once; a woken
-/// robot of the default policy preempts the orchestrator that is still waking the others, so
-/// the wake-up of 1000 robots took most of a tick. Batch tasks never preempt on wake-up; they
-/// still share the CPUs fairly.
-fn batch_scheduled(cmd: &mut Command) {
+/// Starts `cmd`'s process under `policy` (`SCHED_BATCH` or `SCHED_IDLE`). Batch robots: one
+/// frame wakes every robot at once; a woken robot of the default policy preempts the
+/// orchestrator that is still waking the others, so the wake-up of 1000 robots took most of a
+/// tick. Batch tasks never preempt on wake-up; they still share the CPUs fairly. Idle tasks
+/// run only when nothing else wants the CPU.
+fn scheduled(cmd: &mut Command, policy: libc::c_int) {
     // SAFETY: the closure runs in the forked child before exec and calls only
     // sched_setscheduler, a system call (async-signal-safe).
     unsafe {
-        cmd.pre_exec(|| {
+        cmd.pre_exec(move || {
             let param = libc::sched_param { sched_priority: 0 };
             // Unchanged policy on failure: the run is correct either way, only slower.
-            libc::sched_setscheduler(0, libc::SCHED_BATCH, &param);
+            libc::sched_setscheduler(0, policy, &param);
             Ok(())
         });
+    }
+}
+
+/// The scheduling policy of process `pid` as the kernel has it. `spawn` returns after the
+/// child's `exec`, so what `scheduled` set is in force.
+fn scheduling_of(pid: u32) -> &'static str {
+    let Ok(pid) = libc::pid_t::try_from(pid) else {
+        return "unknown";
+    };
+    // SAFETY: sched_getscheduler only reads the policy of a process by id.
+    match unsafe { libc::sched_getscheduler(pid) } {
+        libc::SCHED_OTHER => "normal",
+        libc::SCHED_BATCH => "batch",
+        libc::SCHED_IDLE => "idle",
+        _ => "unknown",
     }
 }
 
@@ -477,6 +503,7 @@ mod tests {
             exe: PathBuf::from("/bin/sh"),
             common_args: vec![],
             batch_robots: true,
+            idle_planning: false,
         }
     }
 

@@ -44,7 +44,7 @@ use bus::liveness::Sweeper;
 use bus::{AnalyzerStatus, Bus, BusConfig, FrameFlags, ReportKind, RobotReport, RobotSense, Wake};
 use indicatif::ProgressBar;
 
-use crate::config::{ClockMode, PlannerChoice, RobotScheduling, RunConfig};
+use crate::config::{ClockMode, PlannerChoice, PlanningScheduling, RobotScheduling, RunConfig};
 use crate::consensus::ConsensusWatch;
 use crate::error::RunError;
 use crate::faults::{Corrupt, FaultRecord};
@@ -146,6 +146,7 @@ pub(crate) fn drive(
         exe: config.exe.clone(),
         common_args: bus_config.to_args(),
         batch_robots: config.robot_scheduling == RobotScheduling::Batch,
+        idle_planning: config.planning_scheduling == PlanningScheduling::Idle,
     };
     let mut lockstep = Lockstep::new(config, program, ports, swarm, world, remote);
     let spawned = Instant::now();
