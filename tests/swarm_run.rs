@@ -100,7 +100,11 @@ fn assert_scheduling(report: &orchestrator::report::Report, robots: &str, planni
         assert_eq!(p.scheduling, want, "{} (pid {})", p.role, p.pid);
         seen += 1;
     }
-    assert_eq!(seen, report.robots + 2, "every robot, the Analyzer and the planner");
+    assert_eq!(
+        seen,
+        report.robots + 2,
+        "every robot, the Analyzer and the planner"
+    );
 }
 
 #[test]

@@ -14,8 +14,10 @@ pub struct NavConfig {
     pub arrival_tolerance: f64,
     /// Replan when the goal has moved farther than this from the goal the path was made for.
     pub replan_distance: f64,
-    /// Replan (or retry a failed plan) after this many ticks without progress.
-    pub stuck_ticks: u32,
+    /// Replan (or retry a failed plan) after this long without progress, seconds of
+    /// simulated time (so many ticks of the navigator's `dt`: a robot makes the same progress
+    /// per second whatever the tick rate, not per tick).
+    pub stuck_s: f64,
     /// Progress smaller than this (metres of remaining path) does not count as progress.
     pub stuck_progress: f64,
 }
@@ -25,7 +27,8 @@ impl Default for NavConfig {
         Self {
             arrival_tolerance: 0.05,
             replan_distance: 1.0,
-            stuck_ticks: 20,
+            // 20 ticks of the paper's dt = 0.5 s.
+            stuck_s: 10.0,
             stuck_progress: 0.05,
         }
     }
@@ -38,21 +41,29 @@ impl NavConfig {
             ("arrival_tolerance", self.arrival_tolerance),
             ("replan_distance", self.replan_distance),
             ("stuck_progress", self.stuck_progress),
+            ("stuck_s", self.stuck_s),
         ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(NavError::Config {
                     field,
-                    reason: format!("must be a positive finite length, got {value}"),
+                    reason: format!("must be positive and finite, got {value}"),
                 });
             }
         }
-        if self.stuck_ticks == 0 {
+        Ok(())
+    }
+
+    /// Ticks of length `dt` (seconds) without progress after which a robot counts as stuck:
+    /// `stuck_s / dt` rounded up, at least one.
+    pub fn stuck_ticks(&self, dt: f64) -> Result<u32, NavError> {
+        if !(dt.is_finite() && dt > 0.0) {
             return Err(NavError::Config {
-                field: "stuck_ticks",
-                reason: "must be at least 1".into(),
+                field: "dt",
+                reason: format!("must be positive and finite, got {dt}"),
             });
         }
-        Ok(())
+        // Saturating cast: an absurdly long wait is a wait that never ends.
+        Ok(((self.stuck_s / dt).ceil() as u32).max(1))
     }
 }
 
@@ -63,7 +74,7 @@ pub enum Guidance {
     Toward(Point),
     /// The path's end is reached (the goal, or the free point nearest to it).
     Arrived,
-    /// No path exists; retried after `stuck_ticks` ticks or when the goal moves.
+    /// No path exists; retried after `stuck_s` or when the goal moves.
     Unreachable(PlanError),
 }
 
@@ -88,18 +99,22 @@ enum Route {
 pub struct Navigator {
     grid: Arc<OccupancyGrid>,
     config: NavConfig,
+    /// `config.stuck_s` in ticks.
+    stuck_ticks: u32,
     goal: Option<Point>,
     route: Route,
     plans: u64,
 }
 
 impl Navigator {
-    /// A navigator with no route yet.
-    pub fn new(grid: Arc<OccupancyGrid>, config: NavConfig) -> Result<Self, NavError> {
+    /// A navigator with no route yet, guided once per tick of `dt` seconds.
+    pub fn new(grid: Arc<OccupancyGrid>, config: NavConfig, dt: f64) -> Result<Self, NavError> {
         config.validate()?;
+        let stuck_ticks = config.stuck_ticks(dt)?;
         Ok(Self {
             grid,
             config,
+            stuck_ticks,
             goal: None,
             route: Route::Failed {
                 error: PlanError::NotFinite { which: "to" },
@@ -141,10 +156,10 @@ impl Navigator {
     }
 
     /// Advice for a robot at `position` heading for `goal`. Plans only when there is no route,
-    /// the goal moved by more than `replan_distance`, or no progress was made for `stuck_ticks`.
+    /// the goal moved by more than `replan_distance`, or no progress was made for `stuck_s`.
     pub fn guide(&mut self, position: Point, goal: Point) -> Guidance {
         let retry_due = match &self.route {
-            Route::Failed { waited_ticks, .. } => *waited_ticks >= self.config.stuck_ticks,
+            Route::Failed { waited_ticks, .. } => *waited_ticks >= self.stuck_ticks,
             Route::Following { .. } => false,
         };
         let goal_moved = self
@@ -192,7 +207,7 @@ impl Navigator {
 
     /// One tick along the current route; `None` when the robot is stalled and must replan.
     fn step(&mut self, position: Point) -> Option<Guidance> {
-        let config = self.config;
+        let (config, stuck_ticks) = (self.config, self.stuck_ticks);
         match &mut self.route {
             Route::Failed {
                 error,
@@ -222,7 +237,7 @@ impl Navigator {
                     *stalled_ticks = 0;
                 } else {
                     *stalled_ticks += 1;
-                    if *stalled_ticks >= config.stuck_ticks {
+                    if *stalled_ticks >= stuck_ticks {
                         *stalled_ticks = 0;
                         *best_remaining = f64::INFINITY;
                         return None;

@@ -6,6 +6,8 @@ use rand_chacha::ChaCha8Rng;
 use super::*;
 
 const RADIUS: f64 = 0.3;
+/// The paper's tick, seconds.
+const DT: f64 = 0.5;
 
 fn wall_map() -> Map {
     Map {
@@ -254,7 +256,7 @@ fn drive(
 #[test]
 fn navigator_plans_once_per_goal_and_replans_when_it_moves_or_stalls() {
     let grid = Arc::new(grid(wall_map()));
-    let mut nav = Navigator::new(grid, NavConfig::default()).unwrap();
+    let mut nav = Navigator::new(grid, NavConfig::default(), DT).unwrap();
     let (at, arrived) = drive(
         &mut nav,
         Point::new(10.0, 20.0),
@@ -272,8 +274,8 @@ fn navigator_plans_once_per_goal_and_replans_when_it_moves_or_stalls() {
     nav.guide(at, Point::new(32.0, 20.0));
     assert_eq!(nav.plans(), 2);
 
-    // A robot that does not move is stuck after `stuck_ticks` and gets a fresh plan.
-    let stuck_ticks = NavConfig::default().stuck_ticks;
+    // A robot that does not move is stuck after `stuck_s` and gets a fresh plan.
+    let stuck_ticks = NavConfig::default().stuck_ticks(DT).unwrap();
     for _ in 0..stuck_ticks + 1 {
         nav.guide(Point::new(10.0, 20.0), Point::new(5.0, 5.0));
     }
@@ -291,8 +293,8 @@ fn navigator_reports_unreachable_and_retries_only_after_a_wait() {
         Point::new(25.0, 25.0),
         Point::new(35.0, 35.0),
     ));
-    let mut nav = Navigator::new(Arc::new(grid(map)), NavConfig::default()).unwrap();
-    for _ in 0..NavConfig::default().stuck_ticks {
+    let mut nav = Navigator::new(Arc::new(grid(map)), NavConfig::default(), DT).unwrap();
+    for _ in 0..NavConfig::default().stuck_ticks(DT).unwrap() {
         assert!(matches!(
             nav.guide(Point::new(5.0, 5.0), Point::new(30.0, 30.0)),
             Guidance::Unreachable(_)
@@ -301,4 +303,27 @@ fn navigator_reports_unreachable_and_retries_only_after_a_wait() {
     assert_eq!(nav.plans(), 1);
     nav.guide(Point::new(5.0, 5.0), Point::new(30.0, 30.0));
     assert_eq!(nav.plans(), 2);
+}
+
+#[test]
+fn stuck_is_a_time_so_a_fast_tick_rate_does_not_make_moving_robots_replan() {
+    let config = NavConfig::default();
+    assert_eq!(config.stuck_ticks(DT).unwrap(), 20);
+    assert_eq!(config.stuck_ticks(0.002).unwrap(), 5000);
+    assert_eq!(config.stuck_ticks(3600.0).unwrap(), 1);
+    assert!(config.stuck_ticks(0.0).is_err());
+    assert!(config.stuck_ticks(f64::NAN).is_err());
+    // 1 m/s at 500 Hz: 2 mm per tick, so 20 ticks are 4 cm, less than `stuck_progress`. Counted
+    // in ticks, the robot replanned every 20 ticks (an A* each time) while it drove on.
+    let grid = Arc::new(grid(wall_map()));
+    let mut nav = Navigator::new(grid, config, 0.002).unwrap();
+    let (_, arrived) = drive(
+        &mut nav,
+        Point::new(10.0, 20.0),
+        Point::new(30.0, 20.0),
+        0.002,
+        2000,
+    );
+    assert!(!arrived, "4 m of a longer path in 2000 ticks");
+    assert_eq!(nav.plans(), 1, "a robot that keeps moving never replans");
 }

@@ -255,7 +255,7 @@ impl Controller {
             .max(2.0 * grid.spec().cell_size);
         let step = params.max_speed * params.dt;
         let patrol = Patrol::new(&grid, sector, seed, robot_id, step);
-        let navigator = Navigator::new(grid, config.nav)?;
+        let navigator = Navigator::new(grid, config.nav, params.dt)?;
         Ok(Self {
             robot_id,
             params,
