@@ -30,6 +30,8 @@ pub mod limits {
     pub const ROUNDS: u32 = 100;
     /// `bench-scale --sizes`: sizes per benchmark.
     pub const SIZES: usize = 16;
+    /// `bench-cpus --seconds`: an hour.
+    pub const BENCH_CPUS_S: u64 = 3600;
     /// `bench-bus --samples`: round trips per payload.
     pub const BENCH_SAMPLES: u64 = 10_000_000;
     /// `bench-record --pairs`: each pair is two whole runs.

@@ -93,6 +93,10 @@ enum Command {
     /// Swarm sizes side by side (100 and 1000 robots by default): ticks/s, tick p50/p99,
     /// start-up, robot RSS/PSS and CPU per tick; print the table.
     BenchScale(BenchScaleArgs),
+    /// What each CPU gives a realtime loop: one pinned thread per CPU reads the clock and
+    /// counts the gaps (interrupts, other tasks, a host not running the virtual CPU); print
+    /// the table. Run it alone.
+    BenchCpus(BenchCpusArgs),
 }
 
 /// Which scenario, with overrides.
@@ -397,6 +401,17 @@ struct BenchScaleArgs {
     process: ProcessArgs,
 }
 
+#[derive(clap::Args)]
+struct BenchCpusArgs {
+    /// How long each CPU is watched, seconds.
+    #[arg(long, default_value_t = 10,
+          value_parser = clap::value_parser!(u64).range(1..=limits::BENCH_CPUS_S))]
+    seconds: u64,
+    /// Also write the results to this JSON file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
 /// A child process's ending as its exit status.
 fn child_exit(ending: anyhow::Result<bus::Ending>) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::from(ending?.exit_code()))
@@ -452,6 +467,10 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::BenchScale(args) => {
             bus::logging::init("warn");
             bench_scale(args).map(|()| ExitCode::SUCCESS)
+        }
+        Command::BenchCpus(args) => {
+            bus::logging::init("warn");
+            bench_cpus(args).map(|()| ExitCode::SUCCESS)
         }
         Command::BenchPeer(args) => {
             bus::logging::init("warn");
@@ -800,6 +819,21 @@ fn bench_scale(args: BenchScaleArgs) -> anyhow::Result<()> {
     .context("bench-scale failed")?;
     print!("{}", orchestrator::bench::scale::table(&bench));
     println!("results in {}", out_dir.join("bench-scale.json").display());
+    Ok(())
+}
+
+fn bench_cpus(args: BenchCpusArgs) -> anyhow::Result<()> {
+    if let Some(json) = &args.json {
+        prepare_file(json, "--json")?;
+    }
+    let bench = orchestrator::bench::cpus::bench(Duration::from_secs(args.seconds))
+        .context("bench-cpus failed")?;
+    print!("{}", orchestrator::bench::cpus::table(&bench));
+    if let Some(json) = &args.json {
+        let text = serde_json::to_vec_pretty(&bench).context("bench-cpus: JSON")?;
+        orchestrator::report::write_atomic(json, &text)
+            .with_context(|| format!("--json {}", json.display()))?;
+    }
     Ok(())
 }
 
