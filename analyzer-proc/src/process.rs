@@ -274,7 +274,8 @@ fn take_assignments(
     assignments: &bus::SliceSubscriber<AssignmentTopic>,
     a: &mut Analyzer,
 ) -> Result<(), BusError> {
-    assignments.drain(|view| {
+    // Looked for every tick, published every few: the queue is walked only after a ring.
+    assignments.drain_news(|view| {
         let Ok(orders) = view.entries() else { return };
         if let Err(e) = a.on_assignment(view.header(), orders) {
             tracing::debug!(error = %e, "assignment not taken");

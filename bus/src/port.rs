@@ -358,6 +358,16 @@ impl<T: MessageTopic> Subscriber<T> {
         Ok(n)
     }
 
+    /// Like [`Subscriber::drain`], but only if the topic's bell rang since the last drain
+    /// began (see [`SliceSubscriber::drain_news`]).
+    pub fn drain_news(&self, accept: impl FnMut(T::Msg)) -> Result<usize, BusError> {
+        if self.wake.rang_since_drain() {
+            self.drain(accept)
+        } else {
+            Ok(0)
+        }
+    }
+
     /// The newest valid sample in the queue, if any (older ones are taken and discarded).
     pub fn latest(&self) -> Result<Option<T::Msg>, BusError> {
         let mut last = None;
@@ -492,6 +502,17 @@ impl<T: SliceTopic> SliceSubscriber<T> {
             }
         }
         Ok(n)
+    }
+
+    /// Like [`SliceSubscriber::drain`], but only if the topic's bell rang since the last drain
+    /// began: one look at a shared word instead of iceoryx2's walk of the connections, for a
+    /// topic that is read every tick and published to only now and then.
+    pub fn drain_news(&self, accept: impl FnMut(&SliceView<'_, T>)) -> Result<usize, BusError> {
+        if self.wake.rang_since_drain() {
+            self.drain(accept)
+        } else {
+            Ok(0)
+        }
     }
 
     /// Counts a sample the caller found unusable (e.g. stale) after it passed validation.

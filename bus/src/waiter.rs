@@ -30,6 +30,9 @@ pub struct WakeSource {
     bell: Doorbell,
     run: RunBell,
     seen: Cell<u32>,
+    /// The bell's value when the last drain began; one behind at first, so that the first
+    /// look drains (samples a late subscriber gets from a topic's history ring no bell).
+    drained: Cell<u32>,
     /// Attached to a spinning wait set, which polls the queue and never reads the bell.
     polled: Cell<bool>,
 }
@@ -38,11 +41,12 @@ impl WakeSource {
     /// The wake-up end for a subscriber of `topic`; what was published before counts as seen.
     pub(crate) fn new(config: &BusConfig, topic: &str) -> Result<Self, BusError> {
         let bell = Doorbell::open(config, topic)?;
-        let seen = Cell::new(bell.value());
+        let now = bell.value();
         Ok(Self {
             bell,
             run: RunBell::open(config)?,
-            seen,
+            seen: Cell::new(now),
+            drained: Cell::new(now.wrapping_sub(1)),
             polled: Cell::new(false),
         })
     }
@@ -54,8 +58,17 @@ impl WakeSource {
     /// attached to a sleeping set later, `seen` is old and costs one early return.)
     pub(crate) fn mark_seen(&self) {
         if !self.polled.get() {
-            self.seen.set(self.bell.value());
+            let now = self.bell.value();
+            self.seen.set(now);
+            self.drained.set(now);
         }
+    }
+
+    /// True if a publisher rang since the last drain began, or if that cannot be told (no
+    /// drain yet, or a polled source): only then can the queue hold a sample the last drain
+    /// did not take, since publishers ring after the send. Independent of what a wait took.
+    pub(crate) fn rang_since_drain(&self) -> bool {
+        self.polled.get() || self.bell.value() != self.drained.get()
     }
 
     /// True if the bell rang at least `rings` times since it was last looked at.
@@ -173,10 +186,30 @@ impl WaitSet {
         self.mode
     }
 
-    /// Attaches `sources` (at most 64); their order gives the bits of [`Wake::Ready`].
+    /// Attaches `sources` (at most 64); their order gives the bits of [`Wake::Ready`]. The
+    /// waiter is also woken when dead peers were cleaned up (the run's alarm).
     pub fn attach<'w, 'a>(
         &'w self,
         sources: &[&'a dyn Wakeup],
+    ) -> Result<Waiter<'w, 'a>, BusError> {
+        self.attach_with(sources, true)
+    }
+
+    /// Like [`WaitSet::attach`], but the run's alarm does not wake the sleep: dead peers are
+    /// reported at the next wake-up of a source or timeout instead. For a process whose next
+    /// wake-up is never far (a robot, woken by every frame): each sleep then waits on one
+    /// shared word fewer, whose futex bucket all its peers share.
+    pub fn attach_unalarmed<'w, 'a>(
+        &'w self,
+        sources: &[&'a dyn Wakeup],
+    ) -> Result<Waiter<'w, 'a>, BusError> {
+        self.attach_with(sources, false)
+    }
+
+    fn attach_with<'w, 'a>(
+        &'w self,
+        sources: &[&'a dyn Wakeup],
+        woken_by_alarm: bool,
     ) -> Result<Waiter<'w, 'a>, BusError> {
         if sources.len() > 64 || 2 * sources.len() + 2 > MAX_WAIT_ENTRIES {
             return Err(BusError::Config(format!(
@@ -197,6 +230,7 @@ impl WaitSet {
             set: self,
             sources: sources.to_vec(),
             alarm_seen,
+            woken_by_alarm,
             budget: Cell::new(SpinBudget::default()),
             words: Cell::new(Vec::with_capacity(sources.len())),
             entries: Cell::new(Vec::with_capacity(sources.len() + 2)),
@@ -209,6 +243,8 @@ pub struct Waiter<'w, 'a> {
     set: &'w WaitSet,
     sources: Vec<&'a dyn Wakeup>,
     alarm_seen: Cell<u32>,
+    /// Whether the sleep also waits on the run's alarm word.
+    woken_by_alarm: bool,
     budget: Cell<SpinBudget>,
     /// Reused buffers of a sleep (the words it waits on, the `futex_waitv` entries): a wait
     /// allocates nothing.
@@ -504,7 +540,7 @@ impl Waiter<'_, '_> {
                 Sharing::Processes,
             ));
         }
-        if let Some(first) = self.sources.first() {
+        if let Some(first) = self.sources.first().filter(|_| self.woken_by_alarm) {
             entries.push(WaitEntry::new(
                 first.wake_source().run.word(),
                 self.alarm_seen.get(),

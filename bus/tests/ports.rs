@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use bus::liveness::RunGuard;
-use bus::topics::{FrameTopic, ReportTopic};
+use bus::topics::{AssignmentTopic, FrameTopic, ReportTopic};
 use bus::{
     AttemptOutcome, Bus, ControllerStatus, ReportKind, RobotReport, RobotSense, WaitSet, Wake,
 };
@@ -72,6 +72,50 @@ fn a_report_arrives_wakes_the_waiter_and_is_validated() {
         "{left:?}"
     );
     assert!(bus::liveness::leftovers(&config).unwrap().is_empty());
+}
+
+/// `drain_news` walks the queue only after a ring, yet takes every sample `drain` would: a
+/// late subscriber's history sample (iceoryx2 delivers it with the publisher's next send, and
+/// so with a ring), each later one on the look after its send, also when a wait has taken
+/// the ring in between.
+#[test]
+fn drain_news_takes_every_sample_that_drain_would() {
+    let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 2).unwrap();
+    let owner = Bus::join(&config, "orchestrator").unwrap();
+    let _services = owner.create_services().unwrap();
+    let mut plans = owner
+        .slice_publisher::<AssignmentTopic>(bus::SENDER_PLANNER)
+        .unwrap();
+    let mut send = |epoch: u64| {
+        plans
+            .send_with(2, |h| h.epoch = epoch, |_| bus::RobotOrder::default())
+            .unwrap();
+    };
+    // Before the subscriber exists: it gets this one from the topic's history.
+    send(1);
+    let robot = Bus::join(&config, "robot-1").unwrap();
+    let inbox = robot.slice_subscriber::<AssignmentTopic>().unwrap();
+    let mut epochs = Vec::new();
+    let look = |epochs: &mut Vec<u64>| {
+        inbox
+            .drain_news(|view| epochs.push(view.header().epoch))
+            .unwrap()
+    };
+    assert_eq!(look(&mut epochs), 0, "not delivered yet, as to `drain`");
+    send(2);
+    assert_eq!(look(&mut epochs), 2, "the history sample and the new one");
+    assert_eq!(look(&mut epochs), 0);
+    send(3);
+    let set = WaitSet::new().unwrap();
+    let waiter = set.attach_unalarmed(&[&inbox]).unwrap();
+    assert!(waiter.wait(PATIENCE).unwrap().is_ready(0));
+    assert_eq!(
+        look(&mut epochs),
+        1,
+        "the wait took the ring, not the sample"
+    );
+    assert_eq!(look(&mut epochs), 0);
+    assert_eq!(epochs, vec![1, 2, 3]);
 }
 
 #[test]

@@ -171,7 +171,11 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
         _ => None,
     };
     let set = WaitSet::new()?;
+    // The map comes once; from then on a robot sleeps on the frame's bell alone (and learns
+    // of dead peers at its next frame): fewer shared futex words per sleep, whose kernel
+    // buckets every robot of the run shares.
     let waiter = set.attach(&[&frames, &map_in])?;
+    let frame_waiter = set.attach_unalarmed(&[&frames])?;
     let assignment_waiter = set.attach(&[&assignments])?;
     // Assignments a frame put in force that never arrived (counted as dropped samples).
     let mut missing_assignments = 0u64;
@@ -190,7 +194,12 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
     let mut senses: Vec<Option<RobotSense>> = vec![None; robots.len()];
     let mut reading: Vec<RobotSense> = Vec::with_capacity(robots.len());
     loop {
-        match waiter.wait(silence)? {
+        let wake = if robots[0].controller.is_none() {
+            waiter.wait(silence)?
+        } else {
+            frame_waiter.wait(silence)?
+        };
+        match wake {
             Wake::Terminate => {
                 ending = Ending::Terminated;
                 break;
@@ -323,7 +332,8 @@ fn take_assignments(
     assignments: &bus::SliceSubscriber<AssignmentTopic>,
     robots: &mut [Robot],
 ) -> Result<(), BusError> {
-    assignments.drain(|view| {
+    // Looked for every tick, published every few: the queue is walked only after a ring.
+    assignments.drain_news(|view| {
         let h = view.header();
         let first = &robots[0];
         if first.orders.is_stale(h.epoch, first.epoch) {

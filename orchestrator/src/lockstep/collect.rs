@@ -102,7 +102,9 @@ impl Lockstep<'_> {
     /// The Analyzer's status: its answer to this tick, and whether a problem went out.
     fn take_status(&mut self, tick: u32) -> Result<(), RunError> {
         let (gate, crew, m) = (&mut self.gate, &mut self.crew, &mut self.m);
-        self.ports.inbox.status.drain(|s| {
+        // These three are looked at on every wake-up, published at most once a tick: their
+        // queues are walked only after a ring.
+        self.ports.inbox.status.drain_news(|s| {
             if s.tick == tick as u64 {
                 gate.analyzer_answered(s.published_epoch, crew.planner() == Liveness::Up);
             }
@@ -116,7 +118,7 @@ impl Lockstep<'_> {
     fn take_assignments(&mut self, tick: u32) -> Result<(), RunError> {
         let (crew, m, newest) = (&mut self.crew, &mut self.m, &mut self.newest_epoch);
         let assignments = &self.ports.inbox.assignments;
-        assignments.drain(|view| {
+        assignments.drain_news(|view| {
             let h = *view.header();
             if h.epoch <= *newest {
                 assignments.reject(bus::Rejection::Stale {
@@ -170,7 +172,7 @@ impl Lockstep<'_> {
     pub(super) fn take_hellos(&mut self, tick: u32) -> Result<(), RunError> {
         let crew = &mut self.crew;
         let mut rejoined = false;
-        self.ports.inbox.presence.drain(|p| {
+        self.ports.inbox.presence.drain_news(|p| {
             let role = match p.role {
                 PresenceRole::ANALYZER => Role::Analyzer,
                 PresenceRole::PLANNER => Role::Planner,
