@@ -169,6 +169,23 @@ fn command_line_values_beyond_their_range_are_refused_by_option() {
     }
 }
 
+/// `bench-wakeups` forks its members: a count or a size beyond its bounds is refused by
+/// option before any member exists.
+#[test]
+fn bench_wakeups_values_beyond_their_range_are_refused_by_option() {
+    for (args, option) in [
+        (vec!["--members", "0"], "--members"),
+        (vec!["--members", "100,5000"], "--members"),
+        (vec!["--pages", "4097"], "--pages"),
+        (vec!["--ticks", "0"], "--ticks"),
+    ] {
+        let mut all = vec!["bench-wakeups"];
+        all.extend_from_slice(&args);
+        let err = refused(&all);
+        assert!(err.contains(option), "{args:?}: {err}");
+    }
+}
+
 #[test]
 fn files_that_are_no_scenario_are_refused_by_name() {
     let err = refused(&["run", "--scenario", "/dev/zero", "--quiet"]);

@@ -32,6 +32,10 @@ pub mod limits {
     pub const SIZES: usize = 16;
     /// `bench-cpus --seconds`: an hour.
     pub const BENCH_CPUS_S: u64 = 3600;
+    /// `bench-wakeups --members`: twice the robot processes the bus holds.
+    pub const WAKEUP_MEMBERS: u32 = 4096;
+    /// `bench-wakeups --pages`: 16 MiB written per member and tick.
+    pub const WAKEUP_PAGES: u32 = 4096;
     /// `bench-bus --samples`: round trips per payload.
     pub const BENCH_SAMPLES: u64 = 10_000_000;
     /// `bench-record --pairs`: each pair is two whole runs.

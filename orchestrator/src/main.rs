@@ -97,6 +97,10 @@ enum Command {
     /// counts the gaps (interrupts, other tasks, a host not running the virtual CPU); print
     /// the table. Run it alone.
     BenchCpus(BenchCpusArgs),
+    /// The lockstep's wake-up protocol alone: one wake-up per tick for all members, each
+    /// writing to its own pages and counting itself in, members as processes and as threads
+    /// side by side; print the table. The floor under bench-scale's robot CPU per tick.
+    BenchWakeups(BenchWakeupsArgs),
 }
 
 /// Which scenario, with overrides.
@@ -412,6 +416,26 @@ struct BenchCpusArgs {
     json: Option<PathBuf>,
 }
 
+#[derive(clap::Args)]
+struct BenchWakeupsArgs {
+    /// Members woken every tick, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "100,1000",
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(limits::WAKEUP_MEMBERS)))]
+    members: Vec<u32>,
+    /// Pages each member writes to every tick, comma-separated (a robot's tick touches
+    /// about 100).
+    #[arg(long, value_delimiter = ',', default_value = "0,100",
+          value_parser = clap::value_parser!(u32).range(0..=i64::from(limits::WAKEUP_PAGES)))]
+    pages: Vec<u32>,
+    /// Measured ticks per configuration.
+    #[arg(long, default_value_t = 1000,
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_TICKS)))]
+    ticks: u32,
+    /// Also write the results to this JSON file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
 /// A child process's ending as its exit status.
 fn child_exit(ending: anyhow::Result<bus::Ending>) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::from(ending?.exit_code()))
@@ -471,6 +495,10 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::BenchCpus(args) => {
             bus::logging::init("warn");
             bench_cpus(args).map(|()| ExitCode::SUCCESS)
+        }
+        Command::BenchWakeups(args) => {
+            bus::logging::init("warn");
+            bench_wakeups(args).map(|()| ExitCode::SUCCESS)
         }
         Command::BenchPeer(args) => {
             bus::logging::init("warn");
@@ -831,6 +859,40 @@ fn bench_cpus(args: BenchCpusArgs) -> anyhow::Result<()> {
     print!("{}", orchestrator::bench::cpus::table(&bench));
     if let Some(json) = &args.json {
         let text = serde_json::to_vec_pretty(&bench).context("bench-cpus: JSON")?;
+        orchestrator::report::write_atomic(json, &text)
+            .with_context(|| format!("--json {}", json.display()))?;
+    }
+    Ok(())
+}
+
+fn bench_wakeups(args: BenchWakeupsArgs) -> anyhow::Result<()> {
+    use bus::bench::wakeups::{WakeupCase, measure, table};
+    if let Some(json) = &args.json {
+        prepare_file(json, "--json")?;
+    }
+    let load_before = benchkit::load_average();
+    let mut results = Vec::new();
+    for &members in &args.members {
+        for &pages in &args.pages {
+            for processes in [false, true] {
+                let case = WakeupCase {
+                    members: members as usize,
+                    processes,
+                    pages: pages as usize,
+                    ticks: args.ticks,
+                };
+                results.push(measure(case).with_context(|| format!("bench-wakeups {case:?}"))?);
+            }
+        }
+    }
+    print!("{}", table(&results));
+    if let Some(json) = &args.json {
+        let doc = serde_json::json!({
+            "load_before": load_before,
+            "load_after": benchkit::load_average(),
+            "results": results,
+        });
+        let text = serde_json::to_vec_pretty(&doc).context("bench-wakeups: JSON")?;
         orchestrator::report::write_atomic(json, &text)
             .with_context(|| format!("--json {}", json.display()))?;
     }
