@@ -31,7 +31,7 @@ pub struct WakeSource {
     run: RunBell,
     seen: Cell<u32>,
     /// The bell's value when the last drain began; one behind at first, so that the first
-    /// look drains (samples a late subscriber gets from a topic's history ring no bell).
+    /// look drains whatever was queued before it, whichever ring brought it.
     drained: Cell<u32>,
     /// Attached to a spinning wait set, which polls the queue and never reads the bell.
     polled: Cell<bool>,
