@@ -1,7 +1,8 @@
 //! `replay.html` in a real browser: Debian's Chromium, headless, driven over the DevTools
 //! protocol. The page opens at the tick of `#t=N`, playing advances the tick, the scrub bar and
 //! a new `#t=` move it, robots move between frames, and the canvas is drawn on.
-//! `scripts/test.sh` installs Chromium where it is missing.
+//! The test installs Chromium (Debian's package) where it is missing, so that `cargo test
+//! --workspace` alone passes on a fresh machine.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -91,12 +92,53 @@ impl Drop for Browser {
     }
 }
 
+/// Installs Debian's `chromium` with apt-get if `CHROMIUM` is missing (through `sudo` unless
+/// this is root); an error names the step that failed.
+fn ensure_chromium() -> Result<(), String> {
+    if std::path::Path::new(CHROMIUM).exists() {
+        return Ok(());
+    }
+    let uid = Command::new("id")
+        .arg("-u")
+        .output()
+        .map_err(|e| format!("id -u: {e}"))?;
+    let root = String::from_utf8_lossy(&uid.stdout).trim() == "0";
+    for args in [
+        &["update", "-qq"][..],
+        &["install", "-y", "-qq", "chromium"][..],
+    ] {
+        let mut apt = if root {
+            Command::new("apt-get")
+        } else {
+            let mut sudo = Command::new("sudo");
+            sudo.arg("apt-get");
+            sudo
+        };
+        let status = apt
+            .args(args)
+            .env("DEBIAN_FRONTEND", "noninteractive")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .status()
+            .map_err(|e| format!("apt-get {}: {e}", args.join(" ")))?;
+        if !status.success() {
+            return Err(format!("apt-get {}: {status}", args.join(" ")));
+        }
+    }
+    if std::path::Path::new(CHROMIUM).exists() {
+        Ok(())
+    } else {
+        Err(format!(
+            "apt-get installed chromium, yet {CHROMIUM} is not there"
+        ))
+    }
+}
+
 #[test]
 fn the_replay_page_plays_scrubs_and_opens_at_the_tick_of_its_url() {
-    assert!(
-        std::path::Path::new(CHROMIUM).exists(),
-        "{CHROMIUM} is missing: run the tests with scripts/test.sh, which installs it"
-    );
+    if let Err(why) = ensure_chromium() {
+        panic!("{CHROMIUM} is missing and could not be installed: {why}");
+    }
     let small = scenario("small.toml");
     let run = orchestrator(
         &[
