@@ -95,43 +95,7 @@ impl Drop for Browser {
 /// Installs Debian's `chromium` with apt-get if `CHROMIUM` is missing (through `sudo` unless
 /// this is root); an error names the step that failed.
 fn ensure_chromium() -> Result<(), String> {
-    if std::path::Path::new(CHROMIUM).exists() {
-        return Ok(());
-    }
-    let uid = Command::new("id")
-        .arg("-u")
-        .output()
-        .map_err(|e| format!("id -u: {e}"))?;
-    let root = String::from_utf8_lossy(&uid.stdout).trim() == "0";
-    for args in [
-        &["update", "-qq"][..],
-        &["install", "-y", "-qq", "chromium"][..],
-    ] {
-        let mut apt = if root {
-            Command::new("apt-get")
-        } else {
-            let mut sudo = Command::new("sudo");
-            sudo.arg("apt-get");
-            sudo
-        };
-        let status = apt
-            .args(args)
-            .env("DEBIAN_FRONTEND", "noninteractive")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .status()
-            .map_err(|e| format!("apt-get {}: {e}", args.join(" ")))?;
-        if !status.success() {
-            return Err(format!("apt-get {}: {status}", args.join(" ")));
-        }
-    }
-    if std::path::Path::new(CHROMIUM).exists() {
-        Ok(())
-    } else {
-        Err(format!(
-            "apt-get installed chromium, yet {CHROMIUM} is not there"
-        ))
-    }
+    common::ensure_debian_package(CHROMIUM, "chromium")
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! sleeping on several at once (`futex_waitv`, Linux 5.16). The doorbells, the wait set, the
 //! termination handler and the shared files all go through here.
 
-use std::sync::atomic::AtomicU32;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Duration;
 
 use crate::error::BusError;
@@ -104,6 +104,9 @@ pub(crate) fn waitv(
     entries: &[WaitEntry],
     deadline: Option<libc::timespec>,
 ) -> Result<Slept, BusError> {
+    if NO_WAITV.load(Ordering::Relaxed) {
+        return wait_first(entries, deadline);
+    }
     let timeout = deadline
         .as_ref()
         .map_or(std::ptr::null(), |t| t as *const libc::timespec);
@@ -127,14 +130,76 @@ pub(crate) fn waitv(
         Some(libc::EAGAIN) => Ok(Slept::Woken),
         Some(libc::ETIMEDOUT) => Ok(Slept::TimedOut),
         Some(libc::EINTR) => Ok(Slept::Interrupted),
-        Some(libc::ENOSYS) => Err(BusError::Io {
-            what: "futex_waitv",
-            detail: "this kernel has no futex_waitv (Linux 5.16 or newer is needed)".into(),
-        }),
+        Some(libc::ENOSYS) => {
+            if !NO_WAITV.swap(true, Ordering::Relaxed) {
+                tracing::warn!(
+                    "no futex_waitv here (a kernel before 5.16, or valgrind): sleeps watch \
+                     their first word and look at the others every {} ms",
+                    WITHOUT_WAITV_SLICE.as_millis()
+                );
+            }
+            wait_first(entries, deadline)
+        }
         _ => Err(BusError::Io {
             what: "futex_waitv",
             detail: err.to_string(),
         }),
+    }
+}
+
+/// Set once `futex_waitv` answered ENOSYS: from then on [`waitv`] sleeps on the first word.
+static NO_WAITV: AtomicBool = AtomicBool::new(false);
+
+/// How long a sleep without `futex_waitv` watches its first word only before the caller looks
+/// at the others again: what a wake-up on any other word may be late by.
+const WITHOUT_WAITV_SLICE: Duration = Duration::from_millis(1);
+
+/// [`waitv`] where the kernel (or valgrind, which does not know system call 449) has no
+/// `futex_waitv`: `FUTEX_WAIT` on the first entry for at most [`WITHOUT_WAITV_SLICE`] or until
+/// `deadline`. Every outcome means "look again", so a sleep that ends early or on another word's
+/// behalf loses nothing; the first word (a topic's bell) is still woken at once.
+fn wait_first(entries: &[WaitEntry], deadline: Option<libc::timespec>) -> Result<Slept, BusError> {
+    let Some(first) = entries.first() else {
+        return Ok(Slept::Woken);
+    };
+    let now = crate::clock::monotonic_ns();
+    let until = deadline.map_or(u64::MAX, |d| {
+        (d.tv_sec as u64)
+            .saturating_mul(1_000_000_000)
+            .saturating_add(d.tv_nsec as u64)
+    });
+    if until <= now {
+        return Ok(Slept::TimedOut);
+    }
+    let slice = (until - now).min(WITHOUT_WAITV_SLICE.as_nanos() as u64);
+    let ts = libc::timespec {
+        tv_sec: (slice / 1_000_000_000) as libc::time_t,
+        tv_nsec: (slice % 1_000_000_000) as libc::c_long,
+    };
+    let op = if first.flags & FUTEX2_PRIVATE != 0 {
+        libc::FUTEX_WAIT | libc::FUTEX_PRIVATE_FLAG
+    } else {
+        libc::FUTEX_WAIT
+    };
+    // SAFETY: `uaddr` is the address of a live, aligned u32 (see `WaitEntry::new`) and `ts` a
+    // valid relative timeout; FUTEX_WAIT compares the expected value before it sleeps.
+    let rc = unsafe {
+        libc::syscall(
+            libc::SYS_futex,
+            first.uaddr as *const u32,
+            op,
+            first.val as u32,
+            &ts as *const libc::timespec,
+        )
+    };
+    if rc == 0 {
+        return Ok(Slept::Woken);
+    }
+    match std::io::Error::last_os_error().raw_os_error() {
+        Some(libc::EINTR) => Ok(Slept::Interrupted),
+        Some(libc::ETIMEDOUT) if until.saturating_sub(now) <= slice => Ok(Slept::TimedOut),
+        // The slice ended, the word had changed already (EAGAIN), or a spurious return.
+        _ => Ok(Slept::Woken),
     }
 }
 
@@ -149,4 +214,69 @@ pub(crate) fn monotonic_deadline(timeout: Duration) -> Option<libc::timespec> {
         tv_sec: (at / 1_000_000_000) as libc::time_t,
         tv_nsec: (at % 1_000_000_000) as libc::c_long,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+
+    fn far() -> Option<libc::timespec> {
+        monotonic_deadline(Duration::from_secs(600))
+    }
+
+    #[test]
+    fn without_futex_waitv_a_sleep_ends_when_its_first_word_is_woken() {
+        let first = AtomicU32::new(0);
+        let other = AtomicU32::new(0);
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                first.store(1, Ordering::SeqCst);
+                wake(&first, Sharing::Processes);
+            });
+            // Until the word moved: each return is "look again", none may be a timeout.
+            while first.load(Ordering::SeqCst) == 0 {
+                let entries = [
+                    WaitEntry::new(&first, 0, Sharing::Processes),
+                    WaitEntry::new(&other, 0, Sharing::Private),
+                ];
+                assert_eq!(wait_first(&entries, far()).unwrap(), Slept::Woken);
+            }
+        });
+        // A first word that moved already: no sleep at all.
+        let entries = [WaitEntry::new(&first, 0, Sharing::Processes)];
+        assert_eq!(wait_first(&entries, far()).unwrap(), Slept::Woken);
+    }
+
+    #[test]
+    fn without_futex_waitv_the_other_words_are_looked_at_again_after_a_slice() {
+        let first = AtomicU32::new(0);
+        let other = AtomicU32::new(5);
+        // Nobody wakes the first word: the sleep still ends (well before the deadline) so that
+        // the caller sees the other word.
+        let entries = [
+            WaitEntry::new(&first, 0, Sharing::Private),
+            WaitEntry::new(&other, 4, Sharing::Private),
+        ];
+        assert_eq!(wait_first(&entries, far()).unwrap(), Slept::Woken);
+    }
+
+    #[test]
+    fn without_futex_waitv_a_sleep_times_out_at_its_deadline() {
+        let word = AtomicU32::new(0);
+        let entries = [WaitEntry::new(&word, 0, Sharing::Private)];
+        let deadline = monotonic_deadline(Duration::from_millis(5));
+        let mut slices = 0;
+        loop {
+            match wait_first(&entries, deadline).unwrap() {
+                Slept::TimedOut => break,
+                Slept::Woken => slices += 1,
+                Slept::Interrupted => {}
+            }
+            assert!(slices < 10_000, "the deadline never came");
+        }
+        let past = monotonic_deadline(Duration::ZERO);
+        assert_eq!(wait_first(&entries, past).unwrap(), Slept::TimedOut);
+        assert_eq!(wait_first(&[], past).unwrap(), Slept::Woken);
+    }
 }

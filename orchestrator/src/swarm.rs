@@ -51,6 +51,46 @@ pub enum SwarmError {
         /// Why.
         source: std::io::Error,
     },
+    /// `SWARM_WRAP_ROBOT` does not read as `ID COMMAND…`.
+    #[error("{WRAP_ROBOT}={value:?}: {reason} (expected `ID COMMAND [ARG…]`)")]
+    Wrapper {
+        /// The variable's value.
+        value: String,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+}
+
+/// Environment variable naming one robot to start under another program, for measurement:
+/// `SWARM_WRAP_ROBOT="7 valgrind --tool=callgrind"` starts the process hosting robot 7 as
+/// `valgrind --tool=callgrind <exe> robot …`. The run is otherwise the same (a slower robot
+/// only makes the lockstep wait for it).
+pub const WRAP_ROBOT: &str = "SWARM_WRAP_ROBOT";
+
+/// The program (and its arguments) to start robots `first..first + robots` under, from
+/// [`WRAP_ROBOT`]; `None` if it is unset or names another robot.
+fn robot_wrapper(first: u32, robots: u32) -> Result<Option<Vec<OsString>>, SwarmError> {
+    let Some(value) = std::env::var_os(WRAP_ROBOT) else {
+        return Ok(None);
+    };
+    let text = value.to_string_lossy().into_owned();
+    let bad = |reason| SwarmError::Wrapper {
+        value: text.clone(),
+        reason,
+    };
+    let mut words = text.split_ascii_whitespace();
+    let id: u32 = words
+        .next()
+        .ok_or_else(|| bad("empty"))?
+        .parse()
+        .map_err(|_| bad("the robot id is not a number"))?;
+    let command: Vec<OsString> = words.map(OsString::from).collect();
+    if command.is_empty() {
+        return Err(bad("no command after the robot id"));
+    }
+    Ok((first..first.saturating_add(robots.max(1)))
+        .contains(&id)
+        .then_some(command))
 }
 
 /// One child process.
@@ -194,7 +234,18 @@ impl Swarm {
         subcommand: &str,
         args: &[OsString],
     ) -> Result<u32, SwarmError> {
-        let mut cmd = Command::new(&program.exe);
+        let wrapper = match role {
+            Role::Robot(first) => robot_wrapper(first, robots)?,
+            _ => None,
+        };
+        let mut cmd = match wrapper.as_deref() {
+            Some([tool, tool_args @ ..]) => {
+                let mut cmd = Command::new(tool);
+                cmd.args(tool_args).arg(&program.exe);
+                cmd
+            }
+            _ => Command::new(&program.exe),
+        };
         cmd.arg(subcommand).args(args).args(&program.common_args);
         supervised(&mut cmd);
         match role {

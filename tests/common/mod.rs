@@ -99,9 +99,21 @@ pub fn orchestrator(args: &[&str], limit: Duration) -> Run {
 /// [`orchestrator`] in a temp directory the test has prepared (e.g. with a file where
 /// `<tmp>/out` goes).
 pub fn orchestrator_in(dir: tempfile::TempDir, args: &[&str], limit: Duration) -> Run {
+    orchestrator_with(dir, args, &[], limit)
+}
+
+/// [`orchestrator_in`] with more environment variables for the orchestrator (and so for every
+/// process it starts).
+pub fn orchestrator_with(
+    dir: tempfile::TempDir,
+    args: &[&str],
+    env: &[(&str, &str)],
+    limit: Duration,
+) -> Run {
     let out = dir.path().join("out");
     let child = Command::new(ORCHESTRATOR)
         .args(args)
+        .envs(env.iter().copied())
         .arg("--out")
         .arg(&out)
         .env("TMPDIR", dir.path())
@@ -136,4 +148,47 @@ pub fn orchestrator_in(dir: tempfile::TempDir, args: &[&str], limit: Duration) -
     }
     run
 }
+/// Makes sure `program` (a path) is there, installing Debian's `package` with apt-get (through
+/// `sudo` unless root) when it is not: the README's one test command then passes on a fresh
+/// machine too.
+pub fn ensure_debian_package(program: &str, package: &str) -> Result<(), String> {
+    if Path::new(program).exists() {
+        return Ok(());
+    }
+    let uid = Command::new("id")
+        .arg("-u")
+        .output()
+        .map_err(|e| format!("id -u: {e}"))?;
+    let root = String::from_utf8_lossy(&uid.stdout).trim() == "0";
+    for args in [
+        &["update", "-qq"][..],
+        &["install", "-y", "-qq", package][..],
+    ] {
+        let mut apt = if root {
+            Command::new("apt-get")
+        } else {
+            let mut sudo = Command::new("sudo");
+            sudo.arg("apt-get");
+            sudo
+        };
+        let status = apt
+            .args(args)
+            .env("DEBIAN_FRONTEND", "noninteractive")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .status()
+            .map_err(|e| format!("apt-get {}: {e}", args.join(" ")))?;
+        if !status.success() {
+            return Err(format!("apt-get {}: {status}", args.join(" ")));
+        }
+    }
+    if Path::new(program).exists() {
+        Ok(())
+    } else {
+        Err(format!(
+            "apt-get installed {package}, yet {program} is not there"
+        ))
+    }
+}
+
 pub mod hosts;
