@@ -18,12 +18,13 @@ cd "$(dirname "$0")/.."
 cargo build --release -p orchestrator
 bin=$PWD/target/release/orchestrator
 work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+# FOOTPRINT_KEEP=DIR keeps the trace, the maps and the symbols there for a closer look.
+trap 'if [ -n "${FOOTPRINT_KEEP:-}" ]; then mkdir -p "$FOOTPRINT_KEEP" && cp "$work"/{trace,maps,symbols} "$FOOTPRINT_KEEP"/; fi; rm -rf "$work"' EXIT
 gcc -O2 -o "$work/footprint" scripts/footprint.c
 nm -C "$bin" > "$work/symbols"
-# A robot's tick starts when it reads the frame.
-boundary=$(awk '$3 == "robot_proc::process::read_frame" { print $1; exit }' "$work/symbols")
-[ -n "$boundary" ] || { echo "robot-footprint.sh: no read_frame in $bin" >&2; exit 1; }
+# A robot's tick: from one wake-up to the next (robot-proc's `Hosted::on_wake`, never inlined).
+boundary=$(awk '$3 == "robot_proc::process::Hosted::on_wake" { print $1; exit }' "$work/symbols")
+[ -n "$boundary" ] || { echo "robot-footprint.sh: no Hosted::on_wake in $bin" >&2; exit 1; }
 SWARM_WRAP_ROBOT="$robot valgrind --tool=lackey --trace-mem=yes --log-file=$work/trace" \
   "$bin" run --robots "$robots" --ticks "$ticks" --startup-timeout-s 300 \
   --tick-timeout-ms 60000 --out "$work/run" > "$work/log" 2>&1 &

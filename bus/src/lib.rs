@@ -56,7 +56,7 @@ pub use error::BusError;
 pub use messages::*;
 pub use node::Bus;
 pub use observe::*;
-pub use port::{Publisher, SlicePublisher, SliceSubscriber, SliceView, Subscriber};
+pub use port::{OrdersView, Publisher, SlicePublisher, SliceSubscriber, SliceView, Subscriber};
 pub use services::ServiceHandles;
 pub use topics::{MessageTopic, SliceTopic};
 pub use validate::{FAR_AHEAD, Limits, ReceiveStats, Rejection, Validate, check_not_ahead};

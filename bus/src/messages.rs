@@ -712,6 +712,50 @@ impl AssignmentHeader {
     pub fn goals(&self) -> &[GoalSpec] {
         &self.goals[..(self.n_goals as usize).min(MAX_GOALS)]
     }
+
+    /// The fixed fields a robot needs, copied without the goals.
+    pub fn summary(&self) -> AssignmentSummary {
+        AssignmentSummary {
+            meta: self.meta,
+            epoch: self.epoch,
+            tick: self.tick,
+            n_goals: self.n_goals,
+        }
+    }
+}
+
+/// The fields of an [`AssignmentHeader`] a robot reads besides its own order and goal (see
+/// `bus::OrdersView`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AssignmentSummary {
+    /// Stamp.
+    pub meta: Meta,
+    /// [`AssignmentHeader::epoch`].
+    pub epoch: u64,
+    /// [`AssignmentHeader::tick`].
+    pub tick: u64,
+    /// [`AssignmentHeader::n_goals`].
+    pub n_goals: u32,
+}
+
+impl AssignmentSummary {
+    /// The checks of [`AssignmentHeader`]'s validation that concern these fields.
+    pub fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
+        self.meta.validate(limits)?;
+        if self.epoch == 0 {
+            return Err(Rejection::OutOfRange {
+                field: "assignment.epoch",
+            });
+        }
+        check_count("assignment.n_goals", self.n_goals, MAX_GOALS + 1)
+    }
+}
+
+impl GoalSpec {
+    /// Checks one goal as [`AssignmentHeader`]'s validation checks each of its goals.
+    pub fn check(&self) -> Result<(), Rejection> {
+        check_goal(self)
+    }
 }
 
 /// One robot's order in an assignment.
@@ -918,16 +962,10 @@ impl Validate for Candidate {
 
 impl Validate for AssignmentHeader {
     fn validate(&self, limits: &Limits) -> Result<(), Rejection> {
-        self.meta.validate(limits)?;
-        if self.epoch == 0 {
-            return Err(Rejection::OutOfRange {
-                field: "assignment.epoch",
-            });
-        }
+        self.summary().validate(limits)?;
         check_finite("assignment.objective", self.objective)?;
         check_finite("assignment.upper_bound", self.upper_bound)?;
         check_finite("assignment.cost", self.cost)?;
-        check_count("assignment.n_goals", self.n_goals, MAX_GOALS + 1)?;
         self.goals().iter().try_for_each(check_goal)
     }
 }

@@ -16,9 +16,11 @@ use crate::bell::Doorbell;
 use crate::clock::monotonic_ns;
 use crate::config::BusConfig;
 use crate::error::{BusError, io_err, setup_err};
-use crate::messages::{Meta, SCHEMA_VERSION};
+use crate::messages::{
+    AssignmentHeader, AssignmentSummary, GoalSpec, Meta, NONE, RobotOrder, SCHEMA_VERSION,
+};
 use crate::services::{self, robots, size};
-use crate::topics::{Message, MessageTopic, SliceTopic, TopicLimits};
+use crate::topics::{AssignmentTopic, Message, MessageTopic, SliceTopic, TopicLimits};
 use crate::validate::{Limits, ReceiveStats, Rejection, Validate};
 use crate::waiter::{WakeSource, Wakeup};
 
@@ -443,6 +445,93 @@ impl<'a, T: SliceTopic> SliceView<'a, T> {
     }
 }
 
+/// An assignment as a robot reads it: the header's fixed fields (copied and checked), and its
+/// own order and goal on demand, each copied and checked as it is read. The 128 goals of the
+/// header (5 KiB) stay in shared memory: copied whole at every assignment, they were a tenth of
+/// the cache lines a robot touched per tick.
+#[derive(Debug)]
+pub struct OrdersView<'a> {
+    summary: AssignmentSummary,
+    header: &'a AssignmentHeader,
+    orders: &'a [RobotOrder],
+    limits: Limits,
+    stats: &'a ReceiveStats,
+}
+
+impl OrdersView<'_> {
+    /// The header's fixed fields (validated, copied).
+    pub fn summary(&self) -> &AssignmentSummary {
+        &self.summary
+    }
+
+    /// Robot `robot`'s order, copied out and validated; a bad or missing one is counted as a
+    /// rejection.
+    pub fn order(&self, robot: usize) -> Result<RobotOrder, Rejection> {
+        let order = self
+            .orders
+            .get(robot)
+            .copied()
+            .ok_or(Rejection::OutOfRange {
+                field: "entry index",
+            })
+            .and_then(|o| o.validate(&self.limits).map(|()| o))
+            .inspect_err(|why| self.refuse(*why))?;
+        Ok(order)
+    }
+
+    /// The goal an order names, copied out and validated: `None` for [`NONE`]; a goal the
+    /// header does not hold, or a malformed one, is counted as a rejection.
+    pub fn goal(&self, order: &RobotOrder) -> Result<Option<GoalSpec>, Rejection> {
+        if order.goal == NONE {
+            return Ok(None);
+        }
+        let goal = (order.goal < self.summary.n_goals)
+            .then(|| self.header.goals.get(order.goal as usize).copied())
+            .flatten()
+            .ok_or(Rejection::OutOfRange {
+                field: "order.goal",
+            })
+            .and_then(|g| g.check().map(|()| g))
+            .inspect_err(|why| self.refuse(*why))?;
+        Ok(Some(goal))
+    }
+
+    fn refuse(&self, why: Rejection) {
+        tracing::debug!(topic = AssignmentTopic::NAME, %why, "rejected order");
+        self.stats.reject(why);
+    }
+}
+
+impl SliceSubscriber<AssignmentTopic> {
+    /// Like [`SliceSubscriber::drain_news`] for a reader of its own order only (a robot): the
+    /// samples come as [`OrdersView`]s, without a copy of the whole header.
+    pub fn drain_orders_news(
+        &self,
+        mut accept: impl FnMut(&OrdersView<'_>),
+    ) -> Result<usize, BusError> {
+        if !self.wake.rang_since_drain() {
+            return Ok(0);
+        }
+        self.drain_checked(
+            |shared, len| {
+                let summary = shared.summary();
+                summary.validate(&self.limits)?;
+                AssignmentTopic::check_len(shared, len, &self.limits)?;
+                Ok((summary.meta, summary))
+            },
+            |summary, header, orders| {
+                accept(&OrdersView {
+                    summary,
+                    header,
+                    orders,
+                    limits: self.limits,
+                    stats: &self.stats,
+                })
+            },
+        )
+    }
+}
+
 /// Receives header-plus-slice samples of topic `T`. The header and length are validated on
 /// receipt; entries when read, so a robot reading its own entry of a 1000-robot frame pays for
 /// one entry, not a thousand.
@@ -476,26 +565,43 @@ impl<T: SliceTopic> SliceSubscriber<T> {
     /// Takes every queued sample; calls `accept` for each one whose header is valid, in
     /// arrival order, while the sample is borrowed. Returns how many were accepted.
     pub fn drain(&self, mut accept: impl FnMut(&SliceView<'_, T>)) -> Result<usize, BusError> {
+        self.drain_checked(
+            |shared, len| {
+                let header = *shared;
+                header.validate(&self.limits)?;
+                T::check_len(&header, len, &self.limits)?;
+                Ok((*header.meta(), header))
+            },
+            |header, _, entries| {
+                accept(&SliceView {
+                    header,
+                    entries,
+                    limits: self.limits,
+                    stats: &self.stats,
+                    _topic: PhantomData,
+                })
+            },
+        )
+    }
+
+    /// The receive loop of every drain: `check` copies out of the header in shared memory what
+    /// the reader needs and validates it (given the slice's length), `accept` then takes that
+    /// copy, the header in shared memory (for parts read later, each copied and checked on its
+    /// own) and the entries, while the sample is borrowed.
+    fn drain_checked<H>(
+        &self,
+        check: impl Fn(&T::Header, usize) -> Result<(Meta, H), Rejection>,
+        mut accept: impl FnMut(H, &T::Header, &[T::Entry]),
+    ) -> Result<usize, BusError> {
         self.wake.mark_seen();
         let mut n = 0;
         while let Some(sample) = self.port.receive().map_err(|e| io_err("receive", e))? {
-            let header = *sample.user_header();
             let entries = sample.payload();
-            let checked = header
-                .validate(&self.limits)
-                .and_then(|()| T::check_len(&header, entries.len(), &self.limits));
-            match checked {
-                Ok(()) => {
-                    self.stats.add_dropped(self.gaps.observe(header.meta()));
+            match check(sample.user_header(), entries.len()) {
+                Ok((meta, checked)) => {
+                    self.stats.add_dropped(self.gaps.observe(&meta));
                     self.stats.accept();
-                    let view = SliceView {
-                        header,
-                        entries,
-                        limits: self.limits,
-                        stats: &self.stats,
-                        _topic: PhantomData,
-                    };
-                    accept(&view);
+                    accept(checked, sample.user_header(), entries);
                     n += 1;
                 }
                 Err(why) => self.reject(why),

@@ -276,3 +276,84 @@ fn one_port_speaks_for_the_robots_of_a_process_each_with_its_own_stream() {
     bus::liveness::purge(&config).unwrap();
     assert!(bus::liveness::leftovers(&config).unwrap().is_empty());
 }
+
+/// A robot reads an assignment as its own order and goal: each copied and checked as read, so
+/// a malformed goal it is given, or a goal the header does not hold, is rejected and counted,
+/// while a malformed goal given to another robot is not its concern; a header whose fixed
+/// fields are wrong is rejected whole.
+#[test]
+fn a_robot_reads_its_order_and_goal_and_only_those_are_checked() {
+    let (config, _guard) = RunGuard::unique(&std::env::temp_dir(), 3).unwrap();
+    let owner = Bus::join(&config, "orchestrator").unwrap();
+    let _services = owner.create_services().unwrap();
+    let mut plans = owner
+        .slice_publisher::<AssignmentTopic>(bus::SENDER_PLANNER)
+        .unwrap();
+    let robot = Bus::join(&config, "robot-0").unwrap();
+    let inbox = robot.slice_subscriber::<AssignmentTopic>().unwrap();
+    let read = || {
+        let mut read = Vec::new();
+        inbox
+            .drain_orders_news(|view| {
+                let per_robot: Vec<_> = (0..4)
+                    .map(|r| {
+                        view.order(r)
+                            .and_then(|o| view.goal(&o))
+                            .map(|g| g.map(|g| g.fire))
+                            .map_err(|why| why.to_string())
+                    })
+                    .collect();
+                read.push((view.summary().epoch, per_robot));
+            })
+            .unwrap();
+        read
+    };
+    plans
+        .send_with(3, |h| h.epoch = 1, |_| bus::RobotOrder::default())
+        .unwrap();
+    let first = read();
+    assert_eq!(first.len(), 1);
+    assert_eq!(first[0].0, 1);
+    assert_eq!(
+        first[0].1[..3],
+        [Ok(None), Ok(None), Ok(None)],
+        "no goal: explore"
+    );
+    assert!(first[0].1[3].as_ref().unwrap_err().contains("entry index"));
+
+    let goal = |fire: u32| bus::GoalSpec {
+        goal: fire,
+        fire,
+        weight: 1.0,
+        ..Default::default()
+    };
+    plans
+        .send_with(
+            3,
+            |h| {
+                h.epoch = 2;
+                h.n_goals = 2;
+                h.goals[0] = goal(10);
+                h.goals[1] = goal(11);
+                h.goals[1].weight = f64::NAN;
+            },
+            |i| bus::RobotOrder { goal: [0, 1, 7][i] },
+        )
+        .unwrap();
+    plans
+        .send_with(3, |h| h.epoch = 0, |_| bus::RobotOrder::default())
+        .unwrap();
+    let second = read();
+    assert_eq!(second.len(), 1, "the header with epoch 0 is rejected whole");
+    let (epoch, orders) = &second[0];
+    assert_eq!(*epoch, 2);
+    assert_eq!(orders[0], Ok(Some(10)), "robot 0's goal is well formed");
+    assert!(orders[1].as_ref().unwrap_err().contains("goal.weight"));
+    assert!(orders[2].as_ref().unwrap_err().contains("order.goal"));
+    assert!(orders[3].as_ref().unwrap_err().contains("entry index"));
+    assert_eq!(read(), Vec::new(), "nothing new");
+    // Rejected: robot 3's read of epoch 1 (there is no robot 3), robot 1's, 2's and 3's of
+    // epoch 2, and the header of epoch 0.
+    assert_eq!(inbox.stats().accepted(), 2);
+    assert_eq!(inbox.stats().rejected(), 5);
+}

@@ -153,48 +153,37 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
         tracing::debug!(error = %e, "code stays mapped with fault-around");
     }
     let parent = std::os::unix::process::parent_id();
-    let bus = Bus::join(&args.bus, &name)?;
-    let map_in = bus.subscriber::<MapTopic>()?;
-    let frames = bus.slice_subscriber::<FrameTopic>()?;
-    let assignments = bus.slice_subscriber::<AssignmentTopic>()?;
-    let mut robots: Vec<Robot> = args
-        .ids()
-        .zip(&args.kind)
-        .map(|(id, &kind)| Robot::new(args, id, kind))
-        .collect();
-    let mut out = bus.publisher_for::<ReportTopic>(args.id, robots.len() as u32)?;
-    let mut consensus = match args.policy {
-        Policy::Cbba => Some(
-            Consensus::open(&bus, args.id, args.kind[0], &args.consensus)
-                .map_err(consensus_err(args.id))?,
-        ),
-        _ => None,
-    };
+    // On the heap, 16 KiB of node and ports (iceoryx2's keep their configuration inline): on the
+    // stack they spread what the loop uses over as many pages.
+    let mut opened = open(args, &name)?;
+    let opened = &mut *opened;
+    let (map_in, frames, assignments) = (&opened.map_in, &opened.frames, &opened.assignments);
+    let state = &mut opened.hosted;
     let set = WaitSet::new()?;
     // The map comes once; from then on a robot sleeps on the frame's bell alone (and learns
     // of dead peers at its next frame): fewer shared futex words per sleep, whose kernel
     // buckets every robot of the run shares.
-    let waiter = set.attach(&[&frames, &map_in])?;
-    let frame_waiter = set.attach_unalarmed(&[&frames])?;
-    let assignment_waiter = set.attach(&[&assignments])?;
-    // Assignments a frame put in force that never arrived (counted as dropped samples).
-    let mut missing_assignments = 0u64;
-    for robot in &robots {
+    let waiter = set.attach(&[frames, map_in])?;
+    let frame_waiter = set.attach_unalarmed(&[frames])?;
+    let assignment_waiter = set.attach(&[assignments])?;
+    for robot in &state.robots {
         let hello = RobotReport {
             kind: ReportKind::HELLO,
             ..Default::default()
         };
-        out.send_as(robot.id, hello)?;
+        state.out.send_as(robot.id, hello)?;
     }
 
+    let ports = Ports {
+        map_in,
+        frames,
+        assignments,
+        assignment_waiter: &assignment_waiter,
+    };
     let mut ending = Ending::Stopped;
     let silence = Duration::from_secs_f64(args.orphan_check_s.max(0.05));
-    // Frame entries of this tick, one per hosted robot, and the entries of a frame being read
-    // (both reused: no allocation per tick).
-    let mut senses: Vec<Option<RobotSense>> = vec![None; robots.len()];
-    let mut reading: Vec<RobotSense> = Vec::with_capacity(robots.len());
     loop {
-        let wake = if robots[0].controller.is_none() {
+        let wake = if state.robots[0].controller.is_none() {
             waiter.wait(silence)?
         } else {
             frame_waiter.wait(silence)?
@@ -214,72 +203,18 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             }
             Wake::Ready { .. } => {}
         }
-        // The map comes once; a copy sent again for a restarted process is not read.
-        if robots[0].controller.is_none()
-            && let Some(map) = map_in.latest()?
-        {
-            take_map(&map, &mut robots, &mut consensus, &mut out)?;
-        }
-        take_assignments(&assignments, &mut robots)?;
-        let frame = read_frame(
-            &frames,
-            &robots,
-            &mut senses,
-            &mut reading,
-            consensus.is_some(),
-        )?;
-        let (tick, in_force, others) = match frame {
-            Frame::Stop => break,
-            Frame::None => continue,
-            Frame::Tick {
-                tick,
-                epoch,
-                others,
-            } => (tick, epoch, others),
-        };
-        if args.policy == Policy::Planner && robots[0].lacks(in_force) {
-            let taken = assignment_waiter.wait_until(IN_FORCE_WAIT, || {
-                take_assignments(&assignments, &mut robots)?;
-                Ok(!robots[0].lacks(in_force))
-            })?;
-            match taken {
-                Until::Done => {}
-                Until::TimedOut => {
-                    tracing::warn!(
-                        robot = args.id,
-                        epoch = in_force,
-                        "the assignment in force never arrived; acting on the one before"
-                    );
-                    robots[0].orders.given_up = in_force;
-                    missing_assignments += 1;
-                }
-                Until::Terminate => {
-                    ending = Ending::Terminated;
-                    break;
-                }
+        match state.on_wake(&ports)? {
+            Flow::Next => {}
+            Flow::Stop => break,
+            Flow::Terminate => {
+                ending = Ending::Terminated;
+                break;
             }
         }
-        let mut counts = port_counts(&frames, &map_in, &assignments, &consensus);
-        counts.1 += missing_assignments;
-        for (i, (robot, sense)) in robots.iter_mut().zip(senses.iter_mut()).enumerate() {
-            let Some(sense) = sense.take() else {
-                continue;
-            };
-            let report = robot.answer(
-                tick,
-                in_force,
-                &sense,
-                &others,
-                consensus.as_mut(),
-                counts,
-                i == 0,
-            )?;
-            out.send_as(robot.id, report)?;
-        }
     }
-    let (rejected, mut dropped) = port_counts(&frames, &map_in, &assignments, &consensus);
-    dropped += missing_assignments;
-    for (i, robot) in robots.iter_mut().enumerate() {
+    let (rejected, mut dropped) = port_counts(frames, map_in, assignments, &state.consensus);
+    dropped += state.missing_assignments;
+    for (i, robot) in state.robots.iter_mut().enumerate() {
         let last_tick = robot.last_tick;
         let mut bye = robot.report(ReportKind::BYE, last_tick, &idle());
         bye.rejected = robot.bad_input;
@@ -288,9 +223,170 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             bye.rejected += rejected;
             bye.dropped = dropped;
         }
-        out.send_as(robot.id, bye)?;
+        state.out.send_as(robot.id, bye)?;
     }
     Ok(ending)
+}
+
+/// A robot process's node, ports and robots, as [`open`] made them. The ports come before the
+/// node: fields drop in order, and ports go before the node they were made on.
+struct Opened {
+    map_in: bus::Subscriber<MapTopic>,
+    frames: bus::SliceSubscriber<FrameTopic>,
+    assignments: bus::SliceSubscriber<AssignmentTopic>,
+    hosted: Hosted,
+    _bus: Bus,
+}
+
+/// Joins the run's bus and opens the process's ports. Not inlined into [`run`]: what setting
+/// up needs on the stack (iceoryx2's builders, configurations, names) then goes with this
+/// function's frame, and the tick loop runs on a shallow stack.
+#[inline(never)]
+fn open(args: &RobotArgs, name: &str) -> Result<Box<Opened>, RobotError> {
+    let bus = Bus::join(&args.bus, name)?;
+    let map_in = bus.subscriber::<MapTopic>()?;
+    let frames = bus.slice_subscriber::<FrameTopic>()?;
+    let assignments = bus.slice_subscriber::<AssignmentTopic>()?;
+    let robots: Vec<Robot> = args
+        .ids()
+        .zip(&args.kind)
+        .map(|(id, &kind)| Robot::new(args, id, kind))
+        .collect();
+    let out = bus.publisher_for::<ReportTopic>(args.id, robots.len() as u32)?;
+    let consensus = match args.policy {
+        Policy::Cbba => Some(
+            Consensus::open(&bus, args.id, args.kind[0], &args.consensus)
+                .map_err(consensus_err(args.id))?,
+        ),
+        _ => None,
+    };
+    let hosted = Hosted {
+        policy: args.policy,
+        // Reused at every tick: no allocation per tick.
+        senses: vec![None; robots.len()],
+        reading: Vec::with_capacity(robots.len()),
+        robots,
+        consensus,
+        out,
+        missing_assignments: 0,
+    };
+    Ok(Box::new(Opened {
+        map_in,
+        frames,
+        assignments,
+        hosted,
+        _bus: bus,
+    }))
+}
+
+/// The ports a robot process reads between wake-ups.
+struct Ports<'p, 'w> {
+    map_in: &'p bus::Subscriber<MapTopic>,
+    frames: &'p bus::SliceSubscriber<FrameTopic>,
+    assignments: &'p bus::SliceSubscriber<AssignmentTopic>,
+    /// Sleeps on the assignments alone, for one that a frame put in force before it came.
+    assignment_waiter: &'p bus::Waiter<'w, 'p>,
+}
+
+/// What a robot process keeps between wake-ups.
+struct Hosted {
+    policy: Policy,
+    robots: Vec<Robot>,
+    consensus: Option<Consensus>,
+    out: bus::Publisher<ReportTopic>,
+    /// Assignments a frame put in force that never arrived (counted as dropped samples).
+    missing_assignments: u64,
+    /// Frame entries of this tick, one per hosted robot, and the entries of a frame being read.
+    senses: Vec<Option<RobotSense>>,
+    reading: Vec<RobotSense>,
+}
+
+/// What the process does after a wake-up.
+enum Flow {
+    Next,
+    Stop,
+    Terminate,
+}
+
+impl Hosted {
+    /// One wake-up: the map if it came, new assignments, the frame and every hosted robot's
+    /// answer to it. Not inlined into the loop: its locals then stay in a frame of their own,
+    /// a few cache lines deep, instead of spread over the set-up's 25 KiB of stack, which a
+    /// robot's tick touched on 8 pages.
+    #[inline(never)]
+    fn on_wake(&mut self, ports: &Ports<'_, '_>) -> Result<Flow, RobotError> {
+        // The map comes once; a copy sent again for a restarted process is not read.
+        if self.robots[0].controller.is_none()
+            && let Some(map) = ports.map_in.latest()?
+        {
+            take_map(&map, &mut self.robots, &mut self.consensus, &mut self.out)?;
+        }
+        take_assignments(ports.assignments, &mut self.robots)?;
+        let frame = read_frame(
+            ports.frames,
+            &self.robots,
+            &mut self.senses,
+            &mut self.reading,
+            self.consensus.is_some(),
+        )?;
+        let (tick, in_force, others) = match frame {
+            Frame::Stop => return Ok(Flow::Stop),
+            Frame::None => return Ok(Flow::Next),
+            Frame::Tick {
+                tick,
+                epoch,
+                others,
+            } => (tick, epoch, others),
+        };
+        if self.policy == Policy::Planner && self.robots[0].lacks(in_force) {
+            let robots = &mut self.robots;
+            let taken = ports.assignment_waiter.wait_until(IN_FORCE_WAIT, || {
+                take_assignments(ports.assignments, robots)?;
+                Ok(!robots[0].lacks(in_force))
+            })?;
+            match taken {
+                Until::Done => {}
+                Until::TimedOut => {
+                    tracing::warn!(
+                        robot = self.robots[0].id,
+                        epoch = in_force,
+                        "the assignment in force never arrived; acting on the one before"
+                    );
+                    self.robots[0].orders.given_up = in_force;
+                    self.missing_assignments += 1;
+                }
+                Until::Terminate => return Ok(Flow::Terminate),
+            }
+        }
+        let mut counts = port_counts(
+            ports.frames,
+            ports.map_in,
+            ports.assignments,
+            &self.consensus,
+        );
+        counts.1 += self.missing_assignments;
+        for (i, (robot, sense)) in self
+            .robots
+            .iter_mut()
+            .zip(self.senses.iter_mut())
+            .enumerate()
+        {
+            let Some(sense) = sense.take() else {
+                continue;
+            };
+            let report = robot.answer(
+                tick,
+                in_force,
+                &sense,
+                &others,
+                self.consensus.as_mut(),
+                counts,
+                i == 0,
+            )?;
+            self.out.send_as(robot.id, report)?;
+        }
+        Ok(Flow::Next)
+    }
 }
 
 fn consensus_err(robot: u32) -> impl Fn(ConsensusError) -> RobotError {
@@ -332,9 +428,10 @@ fn take_assignments(
     assignments: &bus::SliceSubscriber<AssignmentTopic>,
     robots: &mut [Robot],
 ) -> Result<(), BusError> {
-    // Looked for every tick, published every few: the queue is walked only after a ring.
-    assignments.drain_news(|view| {
-        let h = view.header();
+    // Looked for every tick, published every few: the queue is walked only after a ring. Each
+    // robot reads the header's fixed fields, its own order and its goal, not all 128 goals.
+    assignments.drain_orders_news(|view| {
+        let h = view.summary();
         let first = &robots[0];
         if first.orders.is_stale(h.epoch, first.epoch) {
             assignments.reject(Rejection::Stale {
@@ -352,23 +449,17 @@ fn take_assignments(
         // Every hosted robot's order is checked before any is taken: nothing half-applied.
         let mut orders = Vec::with_capacity(robots.len());
         for robot in robots.iter() {
-            let Ok(mine) = view.entry(robot.id as usize) else {
+            let Ok(goal) = view
+                .order(robot.id as usize)
+                .and_then(|mine| view.goal(&mine))
+            else {
                 return;
             };
-            let goal = h.goals().get(mine.goal as usize).copied();
-            if mine.goal != NONE && goal.is_none() {
-                assignments.reject(Rejection::OutOfRange {
-                    field: "order.goal",
-                });
-                return;
-            }
             orders.push(goal);
         }
+        let epoch = h.epoch;
         for (robot, goal) in robots.iter_mut().zip(orders) {
-            robot.orders.push(Pending {
-                epoch: h.epoch,
-                goal,
-            });
+            robot.orders.push(Pending { epoch, goal });
         }
     })?;
     Ok(())
