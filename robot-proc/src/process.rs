@@ -15,7 +15,7 @@ use crate::controller::{
     Command, Controller, ControllerConfig, ControllerError, FireSeen, Order, RobotParams, Sensing,
     Status,
 };
-use crate::resources::ResourceProbe;
+use crate::resources::{MappedOnUse, ResourceProbe};
 use cbba::robot::Peer;
 
 /// Which policy the robot follows.
@@ -149,13 +149,13 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
     };
     name_process(&name);
     // Memory, not correctness: a robot that cannot advise keeps the code mapped as it was.
-    if let Err(e) = crate::resources::map_code_on_use() {
-        tracing::debug!(error = %e, "code stays mapped with fault-around");
-    }
+    let code = MappedOnUse::start()
+        .inspect_err(|e| tracing::debug!(error = %e, "code stays mapped with fault-around"))
+        .ok();
     let parent = std::os::unix::process::parent_id();
     // On the heap, 16 KiB of node and ports (iceoryx2's keep their configuration inline): on the
     // stack they spread what the loop uses over as many pages.
-    let mut opened = open(args, &name)?;
+    let mut opened = open(args, &name, code)?;
     let opened = &mut *opened;
     let (map_in, frames, assignments) = (&opened.map_in, &opened.frames, &opened.assignments);
     let state = &mut opened.hosted;
@@ -242,7 +242,11 @@ struct Opened {
 /// up needs on the stack (iceoryx2's builders, configurations, names) then goes with this
 /// function's frame, and the tick loop runs on a shallow stack.
 #[inline(never)]
-fn open(args: &RobotArgs, name: &str) -> Result<Box<Opened>, RobotError> {
+fn open(
+    args: &RobotArgs,
+    name: &str,
+    code: Option<MappedOnUse>,
+) -> Result<Box<Opened>, RobotError> {
     let bus = Bus::join(&args.bus, name)?;
     let map_in = bus.subscriber::<MapTopic>()?;
     let frames = bus.slice_subscriber::<FrameTopic>()?;
@@ -269,6 +273,7 @@ fn open(args: &RobotArgs, name: &str) -> Result<Box<Opened>, RobotError> {
         consensus,
         out,
         missing_assignments: 0,
+        code,
     };
     Ok(Box::new(Opened {
         map_in,
@@ -299,6 +304,8 @@ struct Hosted {
     /// Frame entries of this tick, one per hosted robot, and the entries of a frame being read.
     senses: Vec<Option<RobotSense>>,
     reading: Vec<RobotSense>,
+    /// The executable's mappings, to be unmapped once more when the robots are set up.
+    code: Option<MappedOnUse>,
 }
 
 /// What the process does after a wake-up.
@@ -320,6 +327,10 @@ impl Hosted {
             && let Some(map) = ports.map_in.latest()?
         {
             take_map(&map, &mut self.robots, &mut self.consensus, &mut self.out)?;
+            // Set up: the code and data that took need not stay mapped for the run.
+            if let Some(Err(e)) = self.code.take().map(|c| c.unmap()) {
+                tracing::debug!(error = %e, "set-up code stays mapped");
+            }
         }
         take_assignments(ports.assignments, &mut self.robots)?;
         let frame = read_frame(
@@ -416,6 +427,7 @@ fn take_map(
         let ready = robot.report(ReportKind::READY, 0, &idle());
         out.send_as(robot.id, ready)?;
     }
+
     Ok(())
 }
 

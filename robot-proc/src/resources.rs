@@ -1,5 +1,5 @@
 //! The robot process's own resource use: CPU time from `getrusage`, resident memory from
-//! `/proc/self/statm`.
+//! `/proc/self/statm`; the executable's code and read-only data mapped only as they are used.
 //!
 //! A [`ResourceProbe`] keeps the procfs file open and re-reads it from offset 0 into a reused
 //! buffer, so one sample is one `getrusage`, one `pread` and a parse, no allocation. CPU time
@@ -100,55 +100,94 @@ impl ResourceProbe {
     }
 }
 
-/// Maps this executable's code into the process only as it runs. The swarm's processes are all
-/// one binary (about 22 MiB of code) and a robot runs a small part of it; on every page fault
-/// the kernel also maps up to 16 neighbouring pages that are in the page cache (fault-around),
-/// so a robot's RSS carried about 7 MiB of code it never ran (shared: its PSS was 2 MiB).
-/// `MADV_RANDOM` turns fault-around off for the code mapping, and `MADV_DONTNEED` unmaps what
-/// start-up mapped (clean, read-only file pages: they stay in the page cache and come back on
-/// use). Returns the bytes of code mapping advised.
-pub fn map_code_on_use() -> Result<u64, ResourceError> {
-    const MAPS: &str = "/proc/self/maps";
-    let exe = std::fs::read_link("/proc/self/exe").map_err(|source| ResourceError::Io {
-        path: "/proc/self/exe",
-        source,
-    })?;
-    let maps =
-        std::fs::read_to_string(MAPS).map_err(|source| ResourceError::Io { path: MAPS, source })?;
-    let mut advised = 0;
-    for line in maps.lines() {
-        // `start-end perms offset dev inode path`; only the executable's code (`r-xp`): it is
-        // never written, so unmapping it loses nothing.
-        let mut fields = line.split_ascii_whitespace();
-        let (Some(range), Some(perms)) = (fields.next(), fields.next()) else {
-            continue;
+/// This executable's code and read-only data, mapped into the process only as they are used.
+/// The swarm's processes are all one binary (about 22 MiB of code) and a robot runs a small
+/// part of it; on every page fault the kernel also maps up to 16 neighbouring pages that are in
+/// the page cache (fault-around), so a robot's RSS carried about 7 MiB of code it never ran
+/// (shared: its PSS was 2 MiB). `MADV_RANDOM` turns fault-around off for a mapping, and
+/// `MADV_DONTNEED` unmaps what was mapped so far (clean file pages: they stay in the page cache
+/// and come back on use). A robot does it at start and again once it is set up, so that what
+/// setting up ran (iceoryx2's ports, the controller's grid) does not stay mapped for the run:
+/// its RSS went from 10–11.5 to 6.5–6.7 MiB. Only mappings of the executable that are not
+/// writable and hold no page of their own (`Anonymous: 0 kB` in `smaps`: never written, so
+/// unmapping loses nothing; the relocated read-only data is not among them), found once.
+#[derive(Debug)]
+pub struct MappedOnUse {
+    ranges: Vec<(usize, usize)>,
+}
+
+impl MappedOnUse {
+    /// Finds the mappings and unmaps them a first time.
+    pub fn start() -> Result<Self, ResourceError> {
+        const SMAPS: &str = "/proc/self/smaps";
+        let exe = std::fs::read_link("/proc/self/exe").map_err(|source| ResourceError::Io {
+            path: "/proc/self/exe",
+            source,
+        })?;
+        let smaps = std::fs::read_to_string(SMAPS).map_err(|source| ResourceError::Io {
+            path: SMAPS,
+            source,
+        })?;
+        let this = Self {
+            ranges: clean_read_only_mappings(&smaps, &exe),
         };
-        if perms != "r-xp" || fields.nth(3).map(std::path::Path::new) != Some(exe.as_path()) {
-            continue;
-        }
-        let Some((start, end)) = range.split_once('-').and_then(|(a, b)| {
-            Some((
-                usize::from_str_radix(a, 16).ok()?,
-                usize::from_str_radix(b, 16).ok()?,
-            ))
-        }) else {
-            continue;
-        };
-        let len = end.saturating_sub(start);
-        for advice in [libc::MADV_RANDOM, libc::MADV_DONTNEED] {
-            // SAFETY: the range is one whole mapping of this process's own read-only code
-            // (from /proc/self/maps); advice changes no content: the pages are refaulted
-            // from the file on the next use.
-            if unsafe { libc::madvise(start as *mut libc::c_void, len, advice) } != 0 {
-                return Err(ResourceError::Io {
-                    path: MAPS,
-                    source: std::io::Error::last_os_error(),
-                });
-            }
-        }
-        advised += len as u64;
+        this.unmap()?;
+        Ok(this)
     }
-    Ok(advised)
+
+    /// Unmaps what was mapped since (no procfs read: the executable's mappings do not change).
+    /// Returns the bytes advised.
+    pub fn unmap(&self) -> Result<u64, ResourceError> {
+        let mut advised = 0;
+        for &(start, end) in &self.ranges {
+            let len = end.saturating_sub(start);
+            for advice in [libc::MADV_RANDOM, libc::MADV_DONTNEED] {
+                // SAFETY: the range is one whole read-only mapping of this process's own
+                // executable with no page of its own (from /proc/self/smaps): advice changes
+                // no content, the pages are refaulted from the file on the next use.
+                if unsafe { libc::madvise(start as *mut libc::c_void, len, advice) } != 0 {
+                    return Err(ResourceError::Io {
+                        path: "/proc/self/smaps",
+                        source: std::io::Error::last_os_error(),
+                    });
+                }
+            }
+            advised += len as u64;
+        }
+        Ok(advised)
+    }
+}
+
+/// The mappings of `exe` in `smaps` that are read-only (`r-xp`, `r--p`) and hold no anonymous
+/// page, as `(start, end)`.
+fn clean_read_only_mappings(smaps: &str, exe: &std::path::Path) -> Vec<(usize, usize)> {
+    let mut found = Vec::new();
+    // The mapping being read, if it is a read-only one of the executable.
+    let mut current: Option<(usize, usize)> = None;
+    for line in smaps.lines() {
+        // A mapping's first line: `start-end perms offset dev inode path`; then `Key: value`.
+        let mut fields = line.split_ascii_whitespace();
+        let Some(first) = fields.next() else {
+            continue;
+        };
+        if let Some((a, b)) = first.split_once('-')
+            && let (Ok(start), Ok(end)) =
+                (usize::from_str_radix(a, 16), usize::from_str_radix(b, 16))
+        {
+            let perms = fields.next();
+            let path = fields.nth(3).map(std::path::Path::new);
+            current = (matches!(perms, Some("r-xp" | "r--p")) && path == Some(exe))
+                .then_some((start, end));
+            continue;
+        }
+        if first == "Anonymous:"
+            && let Some(range) = current.take()
+            && fields.next() == Some("0")
+        {
+            found.push(range);
+        }
+    }
+    found
 }
 
 /// This process's user and system CPU time, microseconds.
@@ -253,15 +292,39 @@ mod tests {
     #[test]
     fn code_mapped_on_use_still_runs() {
         let before = ResourceProbe::new().unwrap().sample().unwrap();
-        let advised = map_code_on_use().unwrap();
+        let mapped = MappedOnUse::start().unwrap();
+        let advised = mapped.unmap().unwrap();
         assert!(advised > 0, "the test binary's code mapping was not found");
         // The unmapped code comes back from the file as it runs: the probe works again.
         let after = ResourceProbe::new().unwrap().sample().unwrap();
         assert!(after.cpu_total_us() >= before.cpu_total_us());
+        assert_eq!(mapped.unmap().unwrap(), advised, "the same mappings again");
+        // Found again, they are the same ones: what ran since wrote to none of them.
+        assert_eq!(MappedOnUse::start().unwrap().ranges, mapped.ranges);
+    }
+
+    #[test]
+    fn only_the_executables_clean_read_only_mappings_are_taken() {
+        let smaps = "\
+5600-5700 r--p 00000000 fe:00 42 /bin/robot
+Rss:                  40 kB
+Anonymous:             0 kB
+5700-5900 r-xp 00100000 fe:00 42 /bin/robot
+Anonymous:             0 kB
+5900-5a00 r--p 00300000 fe:00 42 /bin/robot
+Anonymous:             8 kB
+5a00-5b00 rw-p 00400000 fe:00 42 /bin/robot
+Anonymous:             4 kB
+7f00-7f10 r-xp 00000000 fe:00 43 /lib/libc.so.6
+Anonymous:             0 kB
+7f10-7f20 r--p 00000000 00:00 0
+Anonymous:             0 kB
+";
         assert_eq!(
-            map_code_on_use().unwrap(),
-            advised,
-            "the same mapping again"
+            clean_read_only_mappings(smaps, std::path::Path::new("/bin/robot")),
+            vec![(0x5600, 0x5700), (0x5700, 0x5900)],
+            "the relocated read-only data (with pages of its own), the writable data, another \
+             file and anonymous memory are left alone"
         );
     }
 
