@@ -326,11 +326,13 @@ impl Hosted {
         if self.robots[0].controller.is_none()
             && let Some(map) = ports.map_in.latest()?
         {
-            take_map(&map, &mut self.robots, &mut self.consensus, &mut self.out)?;
-            // Set up: the code and data that took need not stay mapped for the run.
-            if let Some(Err(e)) = self.code.take().map(|c| c.unmap()) {
-                tracing::debug!(error = %e, "set-up code stays mapped");
-            }
+            take_map(
+                &map,
+                &mut self.robots,
+                &mut self.consensus,
+                &mut self.out,
+                self.code.take(),
+            )?;
         }
         take_assignments(ports.assignments, &mut self.robots)?;
         let frame = read_frame(
@@ -405,12 +407,17 @@ fn consensus_err(robot: u32) -> impl Fn(ConsensusError) -> RobotError {
 }
 
 /// Builds every hosted robot's controller from the map (before the first frame, so the clock
-/// never waits for a grid) and tells the orchestrator each is ready.
+/// never waits for a grid), tells the orchestrator each is ready, and unmaps the code and data
+/// that setting up ran (`code`). Once per process, so kept out of the tick's frame: inlined,
+/// its locals made that frame 6.8 KiB.
+#[cold]
+#[inline(never)]
 fn take_map(
     map: &WorldMap,
     robots: &mut [Robot],
     consensus: &mut Option<Consensus>,
     out: &mut bus::Publisher<ReportTopic>,
+    code: Option<MappedOnUse>,
 ) -> Result<(), RobotError> {
     for robot in robots {
         let kind = map
@@ -428,6 +435,10 @@ fn take_map(
         out.send_as(robot.id, ready)?;
     }
 
+    // Set up: the code and data that took need not stay mapped for the run.
+    if let Some(Err(e)) = code.map(|c| c.unmap()) {
+        tracing::debug!(error = %e, "set-up code stays mapped");
+    }
     Ok(())
 }
 
