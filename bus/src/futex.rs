@@ -39,20 +39,33 @@ pub(crate) fn wake(word: &AtomicU32, sharing: Sharing) {
 /// most `timeout`. Returns on a wake-up, a signal, a timeout or spuriously alike: callers
 /// re-check their condition.
 pub(crate) fn wait(word: &AtomicU32, expected: u32, timeout: Duration) {
+    futex_wait(word.as_ptr(), expected, Sharing::Processes, timeout);
+}
+
+/// The `FUTEX_WAIT` system call on the u32 at `word`; the error number if it did not return
+/// after a wake-up (`EAGAIN`: the word had moved, `ETIMEDOUT`, `EINTR`).
+fn futex_wait(word: *const u32, expected: u32, sharing: Sharing, timeout: Duration) -> Option<i32> {
+    let op = match sharing {
+        Sharing::Processes => libc::FUTEX_WAIT,
+        Sharing::Private => libc::FUTEX_WAIT | libc::FUTEX_PRIVATE_FLAG,
+    };
     let ts = libc::timespec {
         tv_sec: timeout.as_secs() as libc::time_t,
         tv_nsec: timeout.subsec_nanos() as libc::c_long,
     };
-    // SAFETY: FUTEX_WAIT on a live, aligned u32 with a valid relative timeout.
-    unsafe {
+    // SAFETY: callers pass the address of a live, aligned u32 (an atomic of theirs, or the
+    // word of a `WaitEntry`); `ts` is a valid relative timeout. FUTEX_WAIT compares the
+    // expected value before it sleeps.
+    let rc = unsafe {
         libc::syscall(
             libc::SYS_futex,
-            word.as_ptr(),
-            libc::FUTEX_WAIT,
+            word,
+            op,
             expected,
             &ts as *const libc::timespec,
-        );
-    }
+        )
+    };
+    (rc != 0).then(|| std::io::Error::last_os_error().raw_os_error().unwrap_or(0))
 }
 
 const FUTEX2_SIZE_U32: u32 = 0x02;
@@ -172,34 +185,23 @@ fn wait_first(entries: &[WaitEntry], deadline: Option<libc::timespec>) -> Result
         return Ok(Slept::TimedOut);
     }
     let slice = (until - now).min(WITHOUT_WAITV_SLICE.as_nanos() as u64);
-    let ts = libc::timespec {
-        tv_sec: (slice / 1_000_000_000) as libc::time_t,
-        tv_nsec: (slice % 1_000_000_000) as libc::c_long,
-    };
-    let op = if first.flags & FUTEX2_PRIVATE != 0 {
-        libc::FUTEX_WAIT | libc::FUTEX_PRIVATE_FLAG
+    let sharing = if first.flags & FUTEX2_PRIVATE != 0 {
+        Sharing::Private
     } else {
-        libc::FUTEX_WAIT
+        Sharing::Processes
     };
-    // SAFETY: `uaddr` is the address of a live, aligned u32 (see `WaitEntry::new`) and `ts` a
-    // valid relative timeout; FUTEX_WAIT compares the expected value before it sleeps.
-    let rc = unsafe {
-        libc::syscall(
-            libc::SYS_futex,
-            first.uaddr as *const u32,
-            op,
-            first.val as u32,
-            &ts as *const libc::timespec,
-        )
-    };
-    if rc == 0 {
-        return Ok(Slept::Woken);
-    }
-    match std::io::Error::last_os_error().raw_os_error() {
+    let failed = futex_wait(
+        first.uaddr as *const u32,
+        first.val as u32,
+        sharing,
+        Duration::from_nanos(slice),
+    );
+    match failed {
+        None => Ok(Slept::Woken),
         Some(libc::EINTR) => Ok(Slept::Interrupted),
         Some(libc::ETIMEDOUT) if until.saturating_sub(now) <= slice => Ok(Slept::TimedOut),
         // The slice ended, the word had changed already (EAGAIN), or a spurious return.
-        _ => Ok(Slept::Woken),
+        Some(_) => Ok(Slept::Woken),
     }
 }
 

@@ -417,21 +417,7 @@ impl<'a, T: SliceTopic> SliceView<'a, T> {
 
     /// Entry `i`, copied out and validated. A bad or missing entry is counted as a rejection.
     pub fn entry(&self, i: usize) -> Result<T::Entry, Rejection> {
-        let Some(e) = self.entries.get(i).copied() else {
-            let why = Rejection::OutOfRange {
-                field: "entry index",
-            };
-            self.refuse(why);
-            return Err(why);
-        };
-        e.validate(&self.limits)
-            .inspect_err(|why| self.refuse(*why))?;
-        Ok(e)
-    }
-
-    fn refuse(&self, why: Rejection) {
-        tracing::debug!(topic = T::NAME, %why, "rejected entry");
-        self.stats.reject(why);
+        checked_entry(self.entries, i, &self.limits, self.stats, T::NAME)
     }
 
     /// Every entry, validated; one bad entry rejects the whole sample (nothing half-applied).
@@ -439,7 +425,7 @@ impl<'a, T: SliceTopic> SliceView<'a, T> {
     pub fn entries(&self) -> Result<&'a [T::Entry], Rejection> {
         for e in self.entries {
             e.validate(&self.limits)
-                .inspect_err(|why| self.refuse(*why))?;
+                .inspect_err(|why| refuse(self.stats, T::NAME, *why))?;
         }
         Ok(self.entries)
     }
@@ -467,16 +453,13 @@ impl OrdersView<'_> {
     /// Robot `robot`'s order, copied out and validated; a bad or missing one is counted as a
     /// rejection.
     pub fn order(&self, robot: usize) -> Result<RobotOrder, Rejection> {
-        let order = self
-            .orders
-            .get(robot)
-            .copied()
-            .ok_or(Rejection::OutOfRange {
-                field: "entry index",
-            })
-            .and_then(|o| o.validate(&self.limits).map(|()| o))
-            .inspect_err(|why| self.refuse(*why))?;
-        Ok(order)
+        checked_entry(
+            self.orders,
+            robot,
+            &self.limits,
+            self.stats,
+            AssignmentTopic::NAME,
+        )
     }
 
     /// The goal an order names, copied out and validated: `None` for [`NONE`]; a goal the
@@ -492,14 +475,34 @@ impl OrdersView<'_> {
                 field: "order.goal",
             })
             .and_then(|g| g.check().map(|()| g))
-            .inspect_err(|why| self.refuse(*why))?;
+            .inspect_err(|why| refuse(self.stats, AssignmentTopic::NAME, *why))?;
         Ok(Some(goal))
     }
+}
 
-    fn refuse(&self, why: Rejection) {
-        tracing::debug!(topic = AssignmentTopic::NAME, %why, "rejected order");
-        self.stats.reject(why);
-    }
+/// Entry `i` of a sample of `topic`, copied out and validated; a bad or missing one is counted
+/// as a rejection.
+fn checked_entry<E: Copy + Validate>(
+    entries: &[E],
+    i: usize,
+    limits: &Limits,
+    stats: &ReceiveStats,
+    topic: &'static str,
+) -> Result<E, Rejection> {
+    entries
+        .get(i)
+        .copied()
+        .ok_or(Rejection::OutOfRange {
+            field: "entry index",
+        })
+        .and_then(|e| e.validate(limits).map(|()| e))
+        .inspect_err(|why| refuse(stats, topic, *why))
+}
+
+/// Counts a part of a sample of `topic` its reader found malformed.
+fn refuse(stats: &ReceiveStats, topic: &'static str, why: Rejection) {
+    tracing::debug!(topic, %why, "rejected entry");
+    stats.reject(why);
 }
 
 impl SliceSubscriber<AssignmentTopic> {

@@ -434,7 +434,6 @@ fn take_map(
         let ready = robot.report(ReportKind::READY, 0, &idle());
         out.send_as(robot.id, ready)?;
     }
-
     // Set up: the code and data that took need not stay mapped for the run.
     if let Some(Err(e)) = code.map(|c| c.unmap()) {
         tracing::debug!(error = %e, "set-up code stays mapped");
