@@ -274,7 +274,8 @@ pub fn announce_peer_death(config: &BusConfig) -> Result<(), BusError> {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
     use super::*;
-    use crate::futex::{Slept, WaitEntry, monotonic_deadline, waitv};
+    use crate::clock::Deadline;
+    use crate::futex::{Slept, WaitEntry, waitv};
     use crate::liveness::{self, RunGuard};
     use std::sync::Arc;
     use std::time::Duration;
@@ -347,7 +348,11 @@ mod tests {
         bell.ring();
         let entries = [WaitEntry::new(bell.word(), seen, Sharing::Processes)];
         // A deadline far away: if the wake-up were lost, the test would hang, not pass.
-        let slept = waitv(&entries, monotonic_deadline(Duration::from_secs(600))).unwrap();
+        let slept = waitv(
+            &entries,
+            Deadline::after(Duration::from_secs(600)).timespec(),
+        )
+        .unwrap();
         assert_eq!(slept, Slept::Woken);
         bell.unregister();
     }
@@ -382,7 +387,11 @@ mod tests {
             bell.value(),
             Sharing::Processes,
         )];
-        let slept = waitv(&entries, monotonic_deadline(Duration::from_millis(1))).unwrap();
+        let slept = waitv(
+            &entries,
+            Deadline::after(Duration::from_millis(1)).timespec(),
+        )
+        .unwrap();
         assert_eq!(slept, Slept::TimedOut);
     }
 
@@ -398,7 +407,11 @@ mod tests {
             std::thread::spawn(move || bell.ring())
         };
         let entries = [WaitEntry::new(bell.word(), seen, Sharing::Processes)];
-        let slept = waitv(&entries, monotonic_deadline(Duration::from_secs(600))).unwrap();
+        let slept = waitv(
+            &entries,
+            Deadline::after(Duration::from_secs(600)).timespec(),
+        )
+        .unwrap();
         assert_eq!(slept, Slept::Woken);
         ringer.join().unwrap();
         assert_ne!(bell.value(), seen);

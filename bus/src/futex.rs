@@ -205,26 +205,13 @@ fn wait_first(entries: &[WaitEntry], deadline: Option<libc::timespec>) -> Result
     }
 }
 
-/// Now plus `timeout` as an absolute CLOCK_MONOTONIC time; `None` if that is too far away to
-/// be worth a deadline (centuries).
-pub(crate) fn monotonic_deadline(timeout: Duration) -> Option<libc::timespec> {
-    let now = crate::clock::monotonic_ns();
-    let at = u64::try_from(timeout.as_nanos())
-        .ok()
-        .and_then(|t| now.checked_add(t))?;
-    Some(libc::timespec {
-        tv_sec: (at / 1_000_000_000) as libc::time_t,
-        tv_nsec: (at % 1_000_000_000) as libc::c_long,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
     use super::*;
 
     fn far() -> Option<libc::timespec> {
-        monotonic_deadline(Duration::from_secs(600))
+        crate::clock::Deadline::after(Duration::from_secs(600)).timespec()
     }
 
     #[test]
@@ -267,7 +254,7 @@ mod tests {
     fn without_futex_waitv_a_sleep_times_out_at_its_deadline() {
         let word = AtomicU32::new(0);
         let entries = [WaitEntry::new(&word, 0, Sharing::Private)];
-        let deadline = monotonic_deadline(Duration::from_millis(5));
+        let deadline = crate::clock::Deadline::after(Duration::from_millis(5)).timespec();
         let mut slices = 0;
         loop {
             match wait_first(&entries, deadline).unwrap() {
@@ -277,7 +264,7 @@ mod tests {
             }
             assert!(slices < 10_000, "the deadline never came");
         }
-        let past = monotonic_deadline(Duration::ZERO);
+        let past = crate::clock::Deadline::after(Duration::ZERO).timespec();
         assert_eq!(wait_first(&entries, past).unwrap(), Slept::TimedOut);
         assert_eq!(wait_first(&[], past).unwrap(), Slept::Woken);
     }

@@ -2,7 +2,6 @@
 //! tracks gaps. Callers never see an unchecked sample.
 
 use std::cell::RefCell;
-use std::collections::HashMap;
 use std::marker::PhantomData;
 
 use iceoryx2::port::listener::Listener;
@@ -78,10 +77,12 @@ impl Stamps {
     }
 }
 
-/// Per-sender sequence tracking: a gap means the queue overflowed and samples were lost.
+/// Per-sender sequence tracking: a gap means the queue overflowed and samples were lost. The
+/// last sequence of each sender, sorted by sender: a port hears one to a few dozen senders, and
+/// a robot's one lookup per tick then reads one cache line, not a hash table's.
 #[derive(Debug, Default)]
 struct Gaps {
-    last: RefCell<HashMap<u32, u64>>,
+    last: RefCell<Vec<(u32, u64)>>,
 }
 
 impl Gaps {
@@ -90,7 +91,13 @@ impl Gaps {
     /// that restarts (a restarted sender) is a new stream, not a loss.
     fn observe(&self, meta: &Meta) -> u64 {
         let mut last = self.last.borrow_mut();
-        let prev = last.insert(meta.sender, meta.seq);
+        let prev = match last.binary_search_by_key(&meta.sender, |&(sender, _)| sender) {
+            Ok(i) => Some(std::mem::replace(&mut last[i].1, meta.seq)),
+            Err(i) => {
+                last.insert(i, (meta.sender, meta.seq));
+                None
+            }
+        };
         let gap = match prev {
             Some(p) if meta.seq > p => meta.seq - p - 1,
             _ => 0,
@@ -661,5 +668,40 @@ impl<T: SliceTopic> Wakeup for SliceSubscriber<T> {
 
     fn wake_source(&self) -> &WakeSource {
         &self.wake
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Gaps;
+    use crate::messages::Meta;
+
+    fn seen(gaps: &Gaps, sender: u32, seq: u64) -> u64 {
+        gaps.observe(&Meta {
+            schema: crate::messages::SCHEMA_VERSION,
+            sender,
+            seq,
+            sent_ns: 0,
+        })
+    }
+
+    #[test]
+    fn gaps_are_counted_per_sender_whatever_order_senders_come_in() {
+        let gaps = Gaps::default();
+        // First samples of senders heard in no order: nothing missed.
+        for sender in [40, 3, 17, u32::MAX, 0] {
+            assert_eq!(seen(&gaps, sender, 5), 0);
+        }
+        assert_eq!(seen(&gaps, 17, 6), 0);
+        assert_eq!(seen(&gaps, 3, 9), 3);
+        assert_eq!(seen(&gaps, u32::MAX, 7), 1);
+        assert_eq!(seen(&gaps, 40, 6), 0);
+        assert_eq!(seen(&gaps, 0, 5), 0, "a repeated sequence misses nothing");
+        // A restarted sender starts again at 1: a new stream, not a loss; then counted anew.
+        assert_eq!(seen(&gaps, 17, 1), 0);
+        assert_eq!(seen(&gaps, 17, 4), 2);
+        assert_eq!(seen(&gaps, 3, 10), 0);
+        let senders: Vec<u32> = gaps.last.borrow().iter().map(|&(s, _)| s).collect();
+        assert_eq!(senders, [0, 3, 17, 40, u32::MAX]);
     }
 }

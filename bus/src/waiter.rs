@@ -11,12 +11,13 @@
 //! at once. [`WakeMode::Spin`] never sleeps and is for measurements only.
 
 use std::cell::Cell;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 
 use crate::bell::{self, Doorbell, RunBell};
+use crate::clock::Deadline;
 use crate::config::BusConfig;
 use crate::error::{BusError, io_err};
 use crate::futex::{self, MAX_WAIT_ENTRIES, Sharing, Slept, WaitEntry};
@@ -295,9 +296,9 @@ impl Waiter<'_, '_> {
         timeout: Duration,
         mut done: impl FnMut() -> Result<bool, BusError>,
     ) -> Result<Until, BusError> {
-        let deadline = Instant::now() + timeout;
+        let deadline = Deadline::after(timeout);
         loop {
-            match self.wait(deadline.saturating_duration_since(Instant::now()))? {
+            match self.wait(Duration::from_nanos(deadline.left_ns()))? {
                 Wake::Ready { .. } => {
                     if done()? {
                         return Ok(Until::Done);
@@ -315,11 +316,12 @@ impl Waiter<'_, '_> {
         rings: u32,
         mut at: impl FnMut(Step),
     ) -> Result<Wake, BusError> {
-        let deadline = Instant::now().checked_add(timeout);
+        let deadline = Deadline::after(timeout);
         if self.set.mode == WakeMode::Spin {
             return self.poll(deadline);
         }
-        let deadline_ts = futex::monotonic_deadline(timeout);
+        // Made just now: only a zero timeout has passed it before the first sleep.
+        let mut looked = timeout.is_zero();
         let mut spun = false;
         loop {
             // The signal word first: a request that lands after the check changes it, and
@@ -331,7 +333,7 @@ impl Waiter<'_, '_> {
             if let Some(wake) = self.take_ready(rings)? {
                 return Ok(wake);
             }
-            if deadline.is_some_and(|d| Instant::now() >= d) {
+            if std::mem::replace(&mut looked, true) && deadline.passed() {
                 return self.timed_out();
             }
             if self.set.mode == WakeMode::Hybrid && !spun {
@@ -350,7 +352,7 @@ impl Waiter<'_, '_> {
                 continue;
             }
             at(Step::Rechecked);
-            let slept = self.sleep(signal_seen, deadline_ts);
+            let slept = self.sleep(signal_seen, deadline.timespec());
             self.unregister();
             match slept? {
                 Slept::Woken | Slept::TimedOut | Slept::Interrupted => {}
@@ -360,7 +362,7 @@ impl Waiter<'_, '_> {
 
     /// [`WakeMode::Spin`]: polls the queues themselves, never the bells (see
     /// [`WakeSource::mark_seen`]); signals and the run's alarm between rounds of polling.
-    fn poll(&self, deadline: Option<Instant>) -> Result<Wake, BusError> {
+    fn poll(&self, deadline: Deadline) -> Result<Wake, BusError> {
         loop {
             if self.set.terminations && termination::take() {
                 return Ok(Wake::Terminate);
@@ -375,14 +377,14 @@ impl Waiter<'_, '_> {
                     peer_died: false,
                 });
             }
-            if deadline.is_some_and(|d| Instant::now() >= d) {
+            if deadline.passed() {
                 return self.timed_out();
             }
         }
     }
 
     /// One adaptive spin; true if a source fired during it.
-    fn spin_once(&self, deadline: Option<Instant>, rings: u32) -> bool {
+    fn spin_once(&self, deadline: Deadline, rings: u32) -> bool {
         let Some(first) = self.sources.first() else {
             return false;
         };
@@ -391,10 +393,7 @@ impl Waiter<'_, '_> {
         };
         let mut budget = self.budget.get();
         let mut allowance = budget.allowance();
-        if let Some(d) = deadline {
-            let left = d.saturating_duration_since(Instant::now()).as_nanos() as u64;
-            allowance = allowance.min(left);
-        }
+        allowance = allowance.min(deadline.left_ns());
         if allowance == 0 {
             self.budget.set(budget);
             return false;

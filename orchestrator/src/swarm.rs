@@ -67,6 +67,27 @@ pub enum SwarmError {
 /// only makes the lockstep wait for it).
 pub const WRAP_ROBOT: &str = "SWARM_WRAP_ROBOT";
 
+/// The glibc tunable that keeps a process from registering restartable sequences.
+const NO_RSEQ: &str = "glibc.pthread.rseq=0";
+
+/// Starts a robot without restartable sequences, which it never uses (glibc registers them for
+/// `sched_getcpu`): with them the kernel reads the robot's rseq area on every return to user
+/// space after a switch, a cold line and page of its own at every tick (3 % of a robot's CPU
+/// at 1000 robots in `perf record`). A tunable the caller set for rseq is left as it is.
+fn without_rseq(cmd: &mut Command) {
+    let tunables = std::env::var_os("GLIBC_TUNABLES").unwrap_or_default();
+    let given = tunables.to_string_lossy();
+    if given.contains("glibc.pthread.rseq") {
+        return;
+    }
+    let tunables = if given.is_empty() {
+        NO_RSEQ.to_owned()
+    } else {
+        format!("{given}:{NO_RSEQ}")
+    };
+    cmd.env("GLIBC_TUNABLES", tunables);
+}
+
 /// The program (and its arguments) to start robots `first..first + robots` under, from
 /// [`WRAP_ROBOT`]; `None` if it is unset or names another robot.
 fn robot_wrapper(first: u32, robots: u32) -> Result<Option<Vec<OsString>>, SwarmError> {
@@ -248,6 +269,9 @@ impl Swarm {
         };
         cmd.arg(subcommand).args(args).args(&program.common_args);
         supervised(&mut cmd);
+        if let Role::Robot(_) = role {
+            without_rseq(&mut cmd);
+        }
         match role {
             Role::Robot(_) if program.batch_robots => scheduled(&mut cmd, libc::SCHED_BATCH),
             Role::Analyzer | Role::Planner if program.idle_planning => {

@@ -269,6 +269,7 @@ fn open(
         // Reused at every tick: no allocation per tick.
         senses: vec![None; robots.len()],
         reading: Vec::with_capacity(robots.len()),
+        orders: Vec::with_capacity(robots.len()),
         robots,
         consensus,
         out,
@@ -304,6 +305,8 @@ struct Hosted {
     /// Frame entries of this tick, one per hosted robot, and the entries of a frame being read.
     senses: Vec<Option<RobotSense>>,
     reading: Vec<RobotSense>,
+    /// The orders of an assignment being read, one per hosted robot.
+    orders: Vec<Option<GoalSpec>>,
     /// The executable's mappings, to be unmapped once more when the robots are set up.
     code: Option<MappedOnUse>,
 }
@@ -334,7 +337,7 @@ impl Hosted {
                 self.code.take(),
             )?;
         }
-        take_assignments(ports.assignments, &mut self.robots)?;
+        take_assignments(ports.assignments, &mut self.robots, &mut self.orders)?;
         let frame = read_frame(
             ports.frames,
             &self.robots,
@@ -352,9 +355,9 @@ impl Hosted {
             } => (tick, epoch, others),
         };
         if self.policy == Policy::Planner && self.robots[0].lacks(in_force) {
-            let robots = &mut self.robots;
+            let (robots, orders) = (&mut self.robots, &mut self.orders);
             let taken = ports.assignment_waiter.wait_until(IN_FORCE_WAIT, || {
-                take_assignments(ports.assignments, robots)?;
+                take_assignments(ports.assignments, robots, orders)?;
                 Ok(!robots[0].lacks(in_force))
             })?;
             match taken {
@@ -449,6 +452,7 @@ fn take_map(
 fn take_assignments(
     assignments: &bus::SliceSubscriber<AssignmentTopic>,
     robots: &mut [Robot],
+    orders: &mut Vec<Option<GoalSpec>>,
 ) -> Result<(), BusError> {
     // Looked for every tick, published every few: the queue is walked only after a ring. Each
     // robot reads the header's fixed fields, its own order and its goal, not all 128 goals.
@@ -469,7 +473,7 @@ fn take_assignments(
             return;
         }
         // Every hosted robot's order is checked before any is taken: nothing half-applied.
-        let mut orders = Vec::with_capacity(robots.len());
+        orders.clear();
         for robot in robots.iter() {
             let Ok(goal) = view
                 .order(robot.id as usize)
@@ -480,7 +484,7 @@ fn take_assignments(
             orders.push(goal);
         }
         let epoch = h.epoch;
-        for (robot, goal) in robots.iter_mut().zip(orders) {
+        for (robot, &goal) in robots.iter_mut().zip(orders.iter()) {
             robot.orders.push(Pending { epoch, goal });
         }
     })?;
@@ -584,6 +588,9 @@ struct Robot {
     orders: Orders,
     /// Under CBBA: the fire its bundle holds and where it is, decided this tick.
     cbba_target: Option<(u32, Point)>,
+    /// The fires of this tick's frame entry, kept between ticks so that a tick which sees
+    /// fires does not allocate.
+    seen: Vec<FireSeen>,
 }
 
 /// An assignment received for a later frame.
@@ -662,6 +669,7 @@ impl Robot {
             latency: None,
             orders: Orders::default(),
             cbba_target: None,
+            seen: Vec::new(),
         }
     }
 
@@ -771,24 +779,25 @@ impl Robot {
         let command = match (&mut self.controller, sense.status) {
             (Some(_), _) if sense.kind != self.kind => idle(),
             (Some(controller), BodyStatus::ACTIVE) => {
+                let mut fires = std::mem::take(&mut self.seen);
+                fires.clear();
+                fires.extend(sense.fires().iter().map(|f| FireSeen {
+                    id: f.id,
+                    position: point(f.position),
+                    intensity: f.intensity as f64,
+                    radius: f.radius as f64,
+                    fire_type: f.fire_type as u16,
+                }));
                 let sensing = Sensing {
                     tick,
                     position: point(sense.position),
                     heading: sense.heading as f64,
                     battery: sense.battery as f64 / self.capacity,
-                    fires: sense
-                        .fires()
-                        .iter()
-                        .map(|f| FireSeen {
-                            id: f.id,
-                            position: point(f.position),
-                            intensity: f.intensity as f64,
-                            radius: f.radius as f64,
-                            fire_type: f.fire_type as u16,
-                        })
-                        .collect(),
+                    fires,
                 };
-                match controller.tick(&sensing, &order) {
+                let command = controller.tick(&sensing, &order);
+                self.seen = sensing.fires;
+                match command {
                     Ok(c) => c,
                     Err(e) => {
                         self.bad_input += 1;
