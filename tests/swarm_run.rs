@@ -148,3 +148,65 @@ fn the_realtime_clock_runs_its_ticks_and_leaves_nothing() {
     assert!(report.wall_s >= 8.0 * 0.5 * 0.9);
     run.assert_nothing_left();
 }
+
+/// `bench-ab` with this binary as its own baseline: each round runs both swarms, they write the
+/// same timeline, the one started first alternates, and the ratios come out of the reports.
+#[test]
+fn bench_ab_compares_two_binaries_round_by_round() {
+    let small = scenario("small.toml");
+    let run = orchestrator(
+        &[
+            "bench-ab",
+            "--baseline",
+            common::ORCHESTRATOR,
+            "--scenario",
+            small.to_str().unwrap(),
+            "--robots",
+            "6",
+            "--ticks",
+            "40",
+            "--rounds",
+            "2",
+        ],
+        LIMIT,
+    );
+    assert!(run.status().success(), "bench-ab failed:\n{}", run.stderr());
+    let bench: serde_json::Value = serde_json::from_str(&run.read("bench-ab.json")).unwrap();
+    let rounds = bench["rounds"].as_array().unwrap();
+    assert_eq!(rounds.len(), 2);
+    assert_eq!(rounds[0]["ours_first"], true);
+    assert_eq!(rounds[1]["ours_first"], false);
+    for (k, round) in rounds.iter().enumerate() {
+        assert_eq!(round["same_timeline"], true, "round {k}");
+        for side in ["ours", "baseline"] {
+            assert!(round[side]["robot_cpu_us_per_tick"].as_f64().unwrap() > 0.0);
+            let timeline = run.out().join(format!("round-{k}/{side}/timeline.csv"));
+            assert!(timeline.is_file(), "{} missing", timeline.display());
+        }
+    }
+    for ratio in [
+        "robot_cpu_ratio",
+        "orchestrator_cpu_ratio",
+        "ticks_per_s_ratio",
+    ] {
+        let r = bench[ratio].as_f64().unwrap();
+        assert!(r.is_finite() && r > 0.0, "{ratio} = {r}");
+    }
+    assert!(run.stdout().contains("median of ours / baseline"));
+}
+
+/// A baseline that is not a file is refused before any swarm starts.
+#[test]
+fn bench_ab_refuses_a_missing_baseline() {
+    let run = orchestrator(
+        &["bench-ab", "--baseline", "/nonexistent/orchestrator"],
+        LIMIT,
+    );
+    assert!(!run.status().success());
+    let stderr = run.stderr();
+    assert!(
+        stderr.contains("--baseline /nonexistent/orchestrator: not a file"),
+        "{stderr}"
+    );
+    assert!(!run.out().join("bench-ab.json").exists());
+}

@@ -93,6 +93,10 @@ enum Command {
     /// Swarm sizes side by side (100 and 1000 robots by default): ticks/s, tick p50/p99,
     /// start-up, robot RSS/PSS and CPU per tick; print the table.
     BenchScale(BenchScaleArgs),
+    /// This binary against another (`--baseline`), their swarms started together in each
+    /// round so that both see the same moments of the machine; print the table and the
+    /// medians of the ratios.
+    BenchAb(BenchAbArgs),
     /// What each CPU gives a realtime loop: one pinned thread per CPU reads the clock and
     /// counts the gaps (interrupts, other tasks, a host not running the virtual CPU); print
     /// the table. Run it alone.
@@ -406,6 +410,33 @@ struct BenchScaleArgs {
 }
 
 #[derive(clap::Args)]
+struct BenchAbArgs {
+    /// The binary to compare with (an `orchestrator` built from another commit).
+    #[arg(long)]
+    baseline: PathBuf,
+    /// Scenario file (TOML); default: the paper's experiment, embedded.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Robots of each of the two swarms (both run at once: 500 make 1000 robot processes).
+    #[arg(long, default_value_t = 500)]
+    robots: u32,
+    /// Ticks per run.
+    #[arg(long, default_value_t = 600,
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_TICKS)))]
+    ticks: u32,
+    /// Seed (overrides the scenario).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Rounds; each starts both swarms together, the first started alternating.
+    #[arg(long, default_value_t = 4,
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(limits::ROUNDS)))]
+    rounds: u32,
+    /// Output directory [default: runs/bench-ab]; the JSON goes to <out>/bench-ab.json.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
 struct BenchCpusArgs {
     /// How long each CPU is watched, seconds.
     #[arg(long, default_value_t = 10,
@@ -491,6 +522,10 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::BenchScale(args) => {
             bus::logging::init("warn");
             bench_scale(args).map(|()| ExitCode::SUCCESS)
+        }
+        Command::BenchAb(args) => {
+            bus::logging::init("warn");
+            bench_ab(args).map(|()| ExitCode::SUCCESS)
         }
         Command::BenchCpus(args) => {
             bus::logging::init("warn");
@@ -847,6 +882,60 @@ fn bench_scale(args: BenchScaleArgs) -> anyhow::Result<()> {
     .context("bench-scale failed")?;
     print!("{}", orchestrator::bench::scale::table(&bench));
     println!("results in {}", out_dir.join("bench-scale.json").display());
+    Ok(())
+}
+
+fn bench_ab(args: BenchAbArgs) -> anyhow::Result<()> {
+    if !args.baseline.is_file() {
+        return Err(bad(format!(
+            "--baseline {}: not a file",
+            args.baseline.display()
+        )));
+    }
+    // The runs would refuse these too, but only after both had started.
+    ScenarioArgs {
+        scenario: args.scenario.clone(),
+        robots: Some(args.robots),
+        ticks: Some(args.ticks),
+        seed: args.seed,
+    }
+    .load()
+    .with_context(|| format!("--robots {}", args.robots))?;
+    let mut run_args: Vec<std::ffi::OsString> = vec![
+        "--robots".into(),
+        args.robots.to_string().into(),
+        "--ticks".into(),
+        args.ticks.to_string().into(),
+    ];
+    if let Some(scenario) = &args.scenario {
+        run_args.extend(["--scenario".into(), scenario.clone().into_os_string()]);
+    }
+    if let Some(seed) = args.seed {
+        run_args.extend(["--seed".into(), seed.to_string().into()]);
+    }
+    let out_dir = args
+        .out
+        .unwrap_or_else(|| PathBuf::from("runs").join("bench-ab"));
+    prepare_dir(&out_dir, "--out")?;
+    let config = orchestrator::bench::ab::AbConfig {
+        ours: std::env::current_exe().context("this binary's path")?,
+        baseline: args.baseline,
+        run_args,
+        rounds: args.rounds,
+        out_dir: out_dir.clone(),
+    };
+    let bench = orchestrator::bench::ab::bench(&config, |round, r| {
+        eprintln!(
+            "round {round}: robot CPU {:.1} µs (ours) against {:.1} µs, {:.1} against {:.1} ticks/s",
+            r.ours.robot_cpu_us_per_tick,
+            r.baseline.robot_cpu_us_per_tick,
+            r.ours.ticks_per_s,
+            r.baseline.ticks_per_s
+        );
+    })
+    .context("bench-ab failed")?;
+    print!("{}", orchestrator::bench::ab::table(&bench));
+    println!("results in {}", out_dir.join("bench-ab.json").display());
     Ok(())
 }
 

@@ -212,7 +212,7 @@ fn row(size: SwarmShape, runs: &[Report], timelines: &[Vec<u8>]) -> ScaleRow {
 }
 
 /// The median (the mean of the middle two for an even count; 0 if empty).
-fn median(mut values: Vec<f64>) -> f64 {
+pub(crate) fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
     let n = values.len();
     match n {
