@@ -91,6 +91,8 @@ pub struct AbRun {
     pub robot_cpu_us_per_tick: f64,
     /// The orchestrator's CPU per tick, microseconds.
     pub orchestrator_cpu_us_per_tick: f64,
+    /// The Analyzer's CPU per tick, microseconds (none without an Analyzer in the run).
+    pub analyzer_cpu_us_per_tick: Option<f64>,
 }
 
 /// One round: both runs and whether they wrote the same timeline.
@@ -119,6 +121,8 @@ pub struct AbBench {
     pub robot_cpu_ratio: f64,
     /// The same for the orchestrator's CPU per tick.
     pub orchestrator_cpu_ratio: f64,
+    /// The same for the Analyzer's CPU per tick (NaN, `null` in the JSON, without one).
+    pub analyzer_cpu_ratio: f64,
     /// The same for ticks per second (above 1: ours faster).
     pub ticks_per_s_ratio: f64,
     /// `/proc/loadavg` before the first round and after the last.
@@ -225,6 +229,7 @@ pub fn read_run(path: &Path) -> Result<AbRun, AbError> {
         tick_p50_ms: figure("/tick_ms/p50")?,
         robot_cpu_us_per_tick: figure("/robot_cpu_us_per_tick")?,
         orchestrator_cpu_us_per_tick: figure("/cpu_us_per_tick/orchestrator")?,
+        analyzer_cpu_us_per_tick: figure("/cpu_us_per_tick/analyzer").ok(),
     })
 }
 
@@ -267,14 +272,17 @@ pub fn bench(
         progress(round, &r);
         rounds.push(r);
     }
-    let ratio = |f: fn(&AbRun) -> f64| {
-        median(
-            rounds
-                .iter()
-                .map(|r| f(&r.ours) / f(&r.baseline))
-                .filter(|v| v.is_finite())
-                .collect(),
-        )
+    let ratio = |f: fn(&AbRun) -> Option<f64>| {
+        let ratios: Vec<f64> = rounds
+            .iter()
+            .filter_map(|r| Some(f(&r.ours)? / f(&r.baseline)?))
+            .filter(|v| v.is_finite())
+            .collect();
+        if ratios.is_empty() {
+            f64::NAN
+        } else {
+            median(ratios)
+        }
     };
     let bench = AbBench {
         baseline: config.baseline.display().to_string(),
@@ -283,9 +291,10 @@ pub fn bench(
             .iter()
             .map(|a| a.to_string_lossy().into_owned())
             .collect(),
-        robot_cpu_ratio: ratio(|r| r.robot_cpu_us_per_tick),
-        orchestrator_cpu_ratio: ratio(|r| r.orchestrator_cpu_us_per_tick),
-        ticks_per_s_ratio: ratio(|r| r.ticks_per_s),
+        robot_cpu_ratio: ratio(|r| Some(r.robot_cpu_us_per_tick)),
+        orchestrator_cpu_ratio: ratio(|r| Some(r.orchestrator_cpu_us_per_tick)),
+        analyzer_cpu_ratio: ratio(|r| r.analyzer_cpu_us_per_tick),
+        ticks_per_s_ratio: ratio(|r| Some(r.ticks_per_s)),
         rounds,
         load_before,
         load_after: load_average(),
@@ -315,8 +324,11 @@ pub fn table(bench: &AbBench) -> String {
         ));
     }
     out.push_str(&format!(
-        "\nmedian of ours / baseline within a round: robot CPU per tick {:.3}, orchestrator CPU per tick {:.3}, ticks/s {:.3}\n",
-        bench.robot_cpu_ratio, bench.orchestrator_cpu_ratio, bench.ticks_per_s_ratio
+        "\nmedian of ours / baseline within a round: robot CPU per tick {:.3}, orchestrator CPU per tick {:.3}, Analyzer CPU per tick {:.3}, ticks/s {:.3}\n",
+        bench.robot_cpu_ratio,
+        bench.orchestrator_cpu_ratio,
+        bench.analyzer_cpu_ratio,
+        bench.ticks_per_s_ratio
     ));
     out
 }
@@ -341,6 +353,7 @@ mod tests {
         assert_eq!(run.tick_p50_ms, 16.9);
         assert_eq!(run.robot_cpu_us_per_tick, 27.9);
         assert_eq!(run.orchestrator_cpu_us_per_tick, 2862.0);
+        assert_eq!(run.analyzer_cpu_us_per_tick, None);
         std::fs::write(&path, r#"{"ticks_per_s": 56.5, "tick_ms": {"p50": 16.9}}"#).unwrap();
         let e = read_run(&path).unwrap_err().to_string();
         assert!(
