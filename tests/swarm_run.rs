@@ -150,7 +150,8 @@ fn the_realtime_clock_runs_its_ticks_and_leaves_nothing() {
 }
 
 /// `bench-ab` with this binary as its own baseline: each round runs both swarms, they write the
-/// same timeline, the one started first alternates, and the ratios come out of the reports.
+/// same timeline, the one started first alternates, the options after `--` reach both runs (CBBA:
+/// no Analyzer, so no Analyzer ratio), and the ratios come out of the reports.
 #[test]
 fn bench_ab_compares_two_binaries_round_by_round() {
     let small = scenario("small.toml");
@@ -167,6 +168,9 @@ fn bench_ab_compares_two_binaries_round_by_round() {
             "40",
             "--rounds",
             "2",
+            "--",
+            "--planner",
+            "cbba",
         ],
         LIMIT,
     );
@@ -192,6 +196,10 @@ fn bench_ab_compares_two_binaries_round_by_round() {
         let r = bench[ratio].as_f64().unwrap();
         assert!(r.is_finite() && r > 0.0, "{ratio} = {r}");
     }
+    assert!(bench["analyzer_cpu_ratio"].is_null());
+    let report: serde_json::Value =
+        serde_json::from_str(&run.read("round-1/baseline/report.json")).unwrap();
+    assert_eq!(report["policy"], "cbba", "{report}");
     assert!(run.stdout().contains("median of ours / baseline"));
 }
 
@@ -209,4 +217,22 @@ fn bench_ab_refuses_a_missing_baseline() {
         "{stderr}"
     );
     assert!(!run.out().join("bench-ab.json").exists());
+    // Each side's directory is bench-ab's to give.
+    let run = orchestrator(
+        &[
+            "bench-ab",
+            "--baseline",
+            common::ORCHESTRATOR,
+            "--",
+            "--out",
+            "x",
+        ],
+        LIMIT,
+    );
+    assert!(!run.status().success());
+    assert!(
+        run.stderr().contains("`--out` after `--`"),
+        "{}",
+        run.stderr()
+    );
 }

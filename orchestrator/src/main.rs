@@ -434,6 +434,10 @@ struct BenchAbArgs {
     /// Output directory [default: runs/bench-ab]; the JSON goes to <out>/bench-ab.json.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// More `run` options for both sides, after `--` (e.g. `-- --robots-per-process 10`);
+    /// both runs check them, and a refusal stops the bench with the run's message.
+    #[arg(last = true)]
+    run_args: Vec<std::ffi::OsString>,
 }
 
 #[derive(clap::Args)]
@@ -913,6 +917,18 @@ fn bench_ab(args: BenchAbArgs) -> anyhow::Result<()> {
     if let Some(seed) = args.seed {
         run_args.extend(["--seed".into(), seed.to_string().into()]);
     }
+    // Each side's output directory is bench-ab's to give.
+    if let Some(out) = args
+        .run_args
+        .iter()
+        .find(|a| *a == "--out" || a.to_string_lossy().starts_with("--out="))
+    {
+        return Err(bad(format!(
+            "bench-ab: `{}` after `--`: each run's directory is under bench-ab's own --out",
+            out.to_string_lossy()
+        )));
+    }
+    run_args.extend(args.run_args);
     let out_dir = args
         .out
         .unwrap_or_else(|| PathBuf::from("runs").join("bench-ab"));

@@ -111,11 +111,14 @@ pub fn orchestrator_with(
     limit: Duration,
 ) -> Run {
     let out = dir.path().join("out");
+    // `--out` goes before a `--`: what follows that is passed on (bench-ab's run options).
+    let (own, passed) = args.split_at(args.iter().position(|a| *a == "--").unwrap_or(args.len()));
     let child = Command::new(ORCHESTRATOR)
-        .args(args)
+        .args(own)
         .envs(env.iter().copied())
         .arg("--out")
         .arg(&out)
+        .args(passed)
         .env("TMPDIR", dir.path())
         .env("RUST_LOG", "warn")
         .stdin(Stdio::null())
