@@ -75,17 +75,22 @@ const NO_RSEQ: &str = "glibc.pthread.rseq=0";
 /// space after a switch, a cold line and page of its own at every tick (3 % of a robot's CPU
 /// at 1000 robots in `perf record`). A tunable the caller set for rseq is left as it is.
 fn without_rseq(cmd: &mut Command) {
-    let tunables = std::env::var_os("GLIBC_TUNABLES").unwrap_or_default();
-    let given = tunables.to_string_lossy();
-    if given.contains("glibc.pthread.rseq") {
-        return;
+    let given = std::env::var_os("GLIBC_TUNABLES").unwrap_or_default();
+    if let Some(tunables) = tunables_without_rseq(&given.to_string_lossy()) {
+        cmd.env("GLIBC_TUNABLES", tunables);
     }
-    let tunables = if given.is_empty() {
-        NO_RSEQ.to_owned()
+}
+
+/// `GLIBC_TUNABLES` with [`NO_RSEQ`] added to what was given (`:` between tunables); `None`
+/// if what was given says something about rseq already.
+fn tunables_without_rseq(given: &str) -> Option<String> {
+    if given.contains("glibc.pthread.rseq") {
+        None
+    } else if given.is_empty() {
+        Some(NO_RSEQ.to_owned())
     } else {
-        format!("{given}:{NO_RSEQ}")
-    };
-    cmd.env("GLIBC_TUNABLES", tunables);
+        Some(format!("{given}:{NO_RSEQ}"))
+    }
 }
 
 /// The program (and its arguments) to start robots `first..first + robots` under, from
@@ -597,6 +602,23 @@ mod tests {
         assert_eq!(killed, vec![Role::Robot(1)]);
         assert_eq!(swarm.running(), 0);
         assert_eq!(swarm.members()[0].exit().and_then(|s| s.code()), Some(3));
+    }
+
+    #[test]
+    fn robots_start_without_rseq_unless_the_caller_said_otherwise() {
+        assert_eq!(
+            tunables_without_rseq("").as_deref(),
+            Some("glibc.pthread.rseq=0")
+        );
+        assert_eq!(
+            tunables_without_rseq("glibc.malloc.hugetlb=1").as_deref(),
+            Some("glibc.malloc.hugetlb=1:glibc.pthread.rseq=0")
+        );
+        assert_eq!(tunables_without_rseq("glibc.pthread.rseq=1"), None);
+        assert_eq!(
+            tunables_without_rseq("glibc.malloc.hugetlb=1:glibc.pthread.rseq=1"),
+            None
+        );
     }
 
     #[test]

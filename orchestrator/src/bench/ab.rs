@@ -137,6 +137,9 @@ struct Started {
     program: String,
     side: &'static str,
     out: PathBuf,
+    /// Its stderr, in a file: a pipe not read while the other run is waited for could fill
+    /// and stall this run mid-measurement.
+    log: PathBuf,
 }
 
 impl Started {
@@ -147,6 +150,15 @@ impl Started {
         out: PathBuf,
     ) -> Result<Self, AbError> {
         let name = program.display().to_string();
+        let log = out.with_extension("log");
+        let log_err = |e: std::io::Error| AbError::Report {
+            path: log.display().to_string(),
+            reason: format!("cannot create: {e}"),
+        };
+        if let Some(dir) = log.parent() {
+            std::fs::create_dir_all(dir).map_err(log_err)?;
+        }
+        let stderr = std::fs::File::create(&log).map_err(log_err)?;
         let child = Command::new(program)
             .arg("run")
             .args(&config.run_args)
@@ -155,7 +167,7 @@ impl Started {
             .arg(&out)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
-            .stderr(Stdio::piped())
+            .stderr(stderr)
             .spawn()
             .map_err(|source| AbError::Spawn {
                 program: name.clone(),
@@ -166,28 +178,30 @@ impl Started {
             program: name,
             side,
             out,
+            log,
         })
     }
 
     fn finish(mut self, round: u32) -> Result<(AbRun, Vec<u8>), AbError> {
-        let Some(child) = self.child.take() else {
+        let Some(mut child) = self.child.take() else {
             return Err(AbError::Wait {
                 program: self.program.clone(),
                 source: std::io::Error::other("already waited for"),
             });
         };
-        let output = child.wait_with_output().map_err(|source| AbError::Wait {
+        let status = child.wait().map_err(|source| AbError::Wait {
             program: self.program.clone(),
             source,
         })?;
-        if !output.status.success() {
-            let text = String::from_utf8_lossy(&output.stderr);
+        if !status.success() {
+            let text = std::fs::read(&self.log).unwrap_or_default();
+            let text = String::from_utf8_lossy(&text);
             let tail: Vec<&str> = text.lines().rev().take(5).collect();
             return Err(AbError::Failed {
                 program: self.program.clone(),
                 side: self.side,
                 round,
-                status: output.status,
+                status,
                 stderr: tail.into_iter().rev().collect::<Vec<_>>().join("\n"),
             });
         }
