@@ -11,7 +11,7 @@
 
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Child, Command, ExitStatus};
 
 use benchkit::load_average;
 use serde::Serialize;
@@ -159,14 +159,15 @@ impl Started {
             std::fs::create_dir_all(dir).map_err(log_err)?;
         }
         let stderr = std::fs::File::create(&log).map_err(log_err)?;
-        let child = Command::new(program)
-            .arg("run")
+        let mut cmd = Command::new(program);
+        cmd.arg("run")
             .args(&config.run_args)
             .arg("--quiet")
             .arg("--out")
-            .arg(&out)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
+            .arg(&out);
+        // Told to leave (and so to end its swarm) if this bench dies.
+        crate::swarm::supervised(&mut cmd);
+        let child = cmd
             .stderr(stderr)
             .spawn()
             .map_err(|source| AbError::Spawn {
