@@ -133,7 +133,7 @@ pub struct AbBench {
 
 /// A started run, killed and reaped if dropped before it ended (the other run failed).
 struct Started {
-    child: Option<Child>,
+    child: Child,
     program: String,
     side: &'static str,
     out: PathBuf,
@@ -175,7 +175,7 @@ impl Started {
                 source,
             })?;
         Ok(Self {
-            child: Some(child),
+            child,
             program: name,
             side,
             out,
@@ -184,13 +184,7 @@ impl Started {
     }
 
     fn finish(mut self, round: u32) -> Result<(AbRun, Vec<u8>), AbError> {
-        let Some(mut child) = self.child.take() else {
-            return Err(AbError::Wait {
-                program: self.program.clone(),
-                source: std::io::Error::other("already waited for"),
-            });
-        };
-        let status = child.wait().map_err(|source| AbError::Wait {
+        let status = self.child.wait().map_err(|source| AbError::Wait {
             program: self.program.clone(),
             source,
         })?;
@@ -215,10 +209,11 @@ impl Started {
 
 impl Drop for Started {
     fn drop(&mut self) {
-        if let Some(mut child) = self.child.take() {
-            // The orchestrator ends its swarm when it is killed (its children die with it).
-            let _ = child.kill();
-            let _ = child.wait();
+        // Still running (a wait keeps the status it took): killed and reaped; its robots are
+        // told to leave when it dies.
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
         }
     }
 }
