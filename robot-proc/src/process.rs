@@ -46,7 +46,8 @@ pub struct RobotArgs {
     /// Read this process's CPU time and memory every N ticks.
     #[arg(long, default_value_t = 20)]
     pub resources_every: u64,
-    /// Leave if no frame arrives for this long while the orchestrator is gone, seconds.
+    /// Leave if no frame arrives for this long while the orchestrator is gone, seconds (only
+    /// looked at when no signal at the parent's death was asked for: see `orphan_watch`).
     #[arg(long, default_value_t = 2.0)]
     pub orphan_check_s: f64,
     /// CBBA settings (with `--policy cbba`).
@@ -181,7 +182,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
         assignment_waiter: &assignment_waiter,
     };
     let mut ending = Ending::Stopped;
-    let silence = Duration::from_secs_f64(args.orphan_check_s.max(0.05));
+    let silence = orphan_watch(parent_death_signal(), args.orphan_check_s);
     loop {
         let wake = if state.robots[0].controller.is_none() {
             waiter.wait(silence)?
@@ -906,6 +907,28 @@ fn idle() -> Command {
     }
 }
 
+/// How long a robot sleeps before it looks whether its parent is still there. A robot whose
+/// parent had the kernel promise a signal at its death (`PR_SET_PDEATHSIG`: the orchestrator
+/// and the host agent start robots so) is woken by that signal and sleeps without a deadline:
+/// a deadline arms and cancels a kernel timer at every tick, in the timer queue that every
+/// robot asleep on that CPU is in. Started otherwise (by hand, under a tool), it looks every
+/// `check_s`.
+fn orphan_watch(death_signal: libc::c_int, check_s: f64) -> Duration {
+    if death_signal != 0 {
+        Duration::MAX
+    } else {
+        Duration::from_secs_f64(check_s.max(0.05))
+    }
+}
+
+/// The signal this process gets when its parent dies (`PR_GET_PDEATHSIG`); 0 for none.
+fn parent_death_signal() -> libc::c_int {
+    let mut signal: libc::c_int = 0;
+    // SAFETY: PR_GET_PDEATHSIG writes one int through the pointer, which points at `signal`.
+    let rc = unsafe { libc::prctl(libc::PR_GET_PDEATHSIG, &mut signal as *mut libc::c_int) };
+    if rc == 0 { signal } else { 0 }
+}
+
 /// Names the process (as `ps` and `top` show it) after its role.
 fn name_process(name: &str) {
     let mut bytes = [0u8; 16];
@@ -919,6 +942,28 @@ fn name_process(name: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_robot_told_of_its_parents_death_sleeps_without_a_deadline() {
+        assert_eq!(orphan_watch(libc::SIGTERM, 2.0), Duration::MAX);
+        assert_eq!(orphan_watch(0, 2.0), Duration::from_secs(2));
+        assert_eq!(orphan_watch(0, 0.0), Duration::from_millis(50));
+    }
+
+    #[test]
+    fn the_parent_death_signal_reads_back_as_set() {
+        // A thread of its own: the setting is per thread and cleared again before it ends.
+        std::thread::spawn(|| {
+            // SAFETY: prctl with constant arguments, on this thread only.
+            unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGUSR2) };
+            assert_eq!(parent_death_signal(), libc::SIGUSR2);
+            // SAFETY: as above.
+            unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, 0) };
+            assert_eq!(parent_death_signal(), 0);
+        })
+        .join()
+        .unwrap();
+    }
 
     fn order(epoch: u64) -> Pending {
         Pending { epoch, goal: None }
