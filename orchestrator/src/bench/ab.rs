@@ -17,7 +17,7 @@ use benchkit::load_average;
 use serde::Serialize;
 
 use crate::bench::scale::median;
-use crate::report::write_atomic;
+use crate::report::{OutputError, write_atomic};
 
 /// What `bench-ab` can fail on; each names the binary or file and the reason.
 #[derive(Debug, thiserror::Error)]
@@ -52,7 +52,7 @@ pub enum AbError {
         /// What is wrong with it.
         reason: String,
     },
-    /// A directory or the result could not be written.
+    /// A directory, a run's log or the result could not be written.
     #[error(transparent)]
     Output(#[from] crate::report::OutputError),
     /// Waiting for a run failed.
@@ -151,9 +151,9 @@ impl Started {
     ) -> Result<Self, AbError> {
         let name = program.display().to_string();
         let log = out.with_extension("log");
-        let log_err = |e: std::io::Error| AbError::Report {
-            path: log.display().to_string(),
-            reason: format!("cannot create: {e}"),
+        let log_err = |source| OutputError {
+            path: log.clone(),
+            source,
         };
         if let Some(dir) = log.parent() {
             std::fs::create_dir_all(dir).map_err(log_err)?;
