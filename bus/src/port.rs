@@ -193,24 +193,33 @@ impl<T: MessageTopic> Publisher<T> {
 
     /// Stamps `msg` (schema, sender, sequence, time), publishes it and wakes the subscribers.
     pub fn send(&mut self, msg: T::Msg) -> Result<(), BusError> {
-        self.send_as(self.stamps.first, msg)
+        self.send_as(self.stamps.first, &msg)
     }
 
     /// [`Publisher::send`] for `sender`, one of the senders the port was made for, with that
-    /// sender's own sequence.
-    pub fn send_as(&mut self, sender: u32, mut msg: T::Msg) -> Result<(), BusError> {
-        *msg.meta_mut() = self.stamps.next(sender)?;
-        self.send_unstamped(msg)
+    /// sender's own sequence. The message is copied once, from `msg` into the loaned sample,
+    /// and stamped there: a robot's report, sent at every tick, is not copied again on the
+    /// stack (lines that are cold at every tick with a thousand robot processes).
+    pub fn send_as(&mut self, sender: u32, msg: &T::Msg) -> Result<(), BusError> {
+        let meta = self.stamps.next(sender)?;
+        self.publish(msg, Some(meta))
     }
 
     /// Publishes `msg` exactly as given, stamp included. For fault injection and for tests
     /// of the receivers' validation; production code uses [`Publisher::send`].
     pub fn send_unstamped(&self, msg: T::Msg) -> Result<(), BusError> {
-        let sample = self.port.loan_uninit().map_err(|e| io_err("loan", e))?;
-        sample
-            .write_payload(msg)
-            .send()
-            .map_err(|e| io_err("send", e))?;
+        self.publish(&msg, None)
+    }
+
+    /// Copies `msg` into a loaned sample, stamps it there with `meta` if given, publishes it
+    /// and rings the topic's bell.
+    fn publish(&self, msg: &T::Msg, meta: Option<Meta>) -> Result<(), BusError> {
+        let loaned = self.port.loan_uninit().map_err(|e| io_err("loan", e))?;
+        let mut sample = loaned.write_payload(*msg);
+        if let Some(meta) = meta {
+            *sample.payload_mut().meta_mut() = meta;
+        }
+        sample.send().map_err(|e| io_err("send", e))?;
         self.herald.announce()
     }
 

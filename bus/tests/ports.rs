@@ -255,12 +255,12 @@ fn one_port_speaks_for_the_robots_of_a_process_each_with_its_own_stream() {
         // queue holds them all (4 per hosted robot), none is dropped.
         for round in 0..3 {
             for id in 4..8 {
-                outbox.send_as(id, report(round)).unwrap();
+                outbox.send_as(id, &report(round)).unwrap();
             }
         }
         // Robot 8 is not this port's: refused, nothing sent.
-        assert!(outbox.send_as(8, report(9)).is_err());
-        assert!(outbox.send_as(3, report(9)).is_err());
+        assert!(outbox.send_as(8, &report(9)).is_err());
+        assert!(outbox.send_as(3, &report(9)).is_err());
         let mut got = Vec::new();
         inbox
             .drain(|r| got.push((r.meta.sender, r.meta.seq)))

@@ -172,7 +172,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             kind: ReportKind::HELLO,
             ..Default::default()
         };
-        state.out.send_as(robot.id, hello)?;
+        state.out.send_as(robot.id, &hello)?;
     }
 
     let ports = Ports {
@@ -224,7 +224,7 @@ pub fn run(args: &RobotArgs) -> Result<Ending, RobotError> {
             bye.rejected += rejected;
             bye.dropped = dropped;
         }
-        state.out.send_as(robot.id, bye)?;
+        state.out.send_as(robot.id, &bye)?;
     }
     Ok(ending)
 }
@@ -268,7 +268,7 @@ fn open(
     let hosted = Hosted {
         policy: args.policy,
         // Reused at every tick: no allocation per tick.
-        senses: vec![None; robots.len()],
+        senses: Vec::with_capacity(robots.len()),
         reading: Vec::with_capacity(robots.len()),
         orders: Vec::with_capacity(robots.len()),
         robots,
@@ -303,8 +303,9 @@ struct Hosted {
     out: bus::Publisher<ReportTopic>,
     /// Assignments a frame put in force that never arrived (counted as dropped samples).
     missing_assignments: u64,
-    /// Frame entries of this tick, one per hosted robot, and the entries of a frame being read.
-    senses: Vec<Option<RobotSense>>,
+    /// Frame entries of the newest good frame, one per hosted robot, and the entries of a
+    /// frame being read; swapped, not copied, once all of a frame's entries are good.
+    senses: Vec<RobotSense>,
     reading: Vec<RobotSense>,
     /// The orders of an assignment being read, one per hosted robot.
     orders: Vec<Option<GoalSpec>>,
@@ -382,25 +383,18 @@ impl Hosted {
             &self.consensus,
         );
         counts.1 += self.missing_assignments;
-        for (i, (robot, sense)) in self
-            .robots
-            .iter_mut()
-            .zip(self.senses.iter_mut())
-            .enumerate()
-        {
-            let Some(sense) = sense.take() else {
-                continue;
-            };
+        // A frame read is one with every hosted robot's entry (`read_frame`).
+        for (i, (robot, sense)) in self.robots.iter_mut().zip(&self.senses).enumerate() {
             let report = robot.answer(
                 tick,
                 in_force,
-                &sense,
+                sense,
                 &others,
                 self.consensus.as_mut(),
                 counts,
                 i == 0,
             )?;
-            self.out.send_as(robot.id, report)?;
+            self.out.send_as(robot.id, &report)?;
         }
         Ok(Flow::Next)
     }
@@ -436,7 +430,7 @@ fn take_map(
         }
         robot.controller = Some(controller);
         let ready = robot.report(ReportKind::READY, 0, &idle());
-        out.send_as(robot.id, ready)?;
+        out.send_as(robot.id, &ready)?;
     }
     // Set up: the code and data that took need not stay mapped for the run.
     if let Some(Err(e)) = code.map(|c| c.unmap()) {
@@ -512,7 +506,7 @@ enum Frame {
 fn read_frame(
     frames: &bus::SliceSubscriber<FrameTopic>,
     robots: &[Robot],
-    senses: &mut [Option<RobotSense>],
+    senses: &mut Vec<RobotSense>,
     reading: &mut Vec<RobotSense>,
     with_peers: bool,
 ) -> Result<Frame, BusError> {
@@ -530,9 +524,7 @@ fn read_frame(
             }
         }
         if !matches!(frame, Frame::Stop) {
-            for (slot, entry) in senses.iter_mut().zip(reading.iter()) {
-                *slot = Some(*entry);
-            }
+            std::mem::swap(senses, reading);
             frame = Frame::Tick {
                 tick: view.header().tick,
                 epoch: u64::from(view.header().epoch),
