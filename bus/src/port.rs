@@ -198,8 +198,7 @@ impl<T: MessageTopic> Publisher<T> {
 
     /// [`Publisher::send`] for `sender`, one of the senders the port was made for, with that
     /// sender's own sequence. The message is copied once, from `msg` into the loaned sample,
-    /// and stamped there: a robot's report, sent at every tick, is not copied again on the
-    /// stack (lines that are cold at every tick with a thousand robot processes).
+    /// and stamped there, not first into a stamped copy on the stack.
     pub fn send_as(&mut self, sender: u32, msg: &T::Msg) -> Result<(), BusError> {
         let meta = self.stamps.next(sender)?;
         self.publish(msg, Some(meta))
